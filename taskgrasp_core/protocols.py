@@ -1,0 +1,116 @@
+"""The interfaces of provider plugins.
+
+A provider plugin registers a *factory* under a name (see :mod:`taskgrasp_core.hookspecs`).
+The core calls the factory with the typed settings of the matching config group (a plain dict of
+the group's keys other than ``name``, already validated by the schema) and uses the returned
+object through one of the protocols below. Nothing here names a simulator, network or gripper.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from taskgrasp_core.types import (
+    CameraSpec,
+    ExecutionProtocol,
+    ExecutionResult,
+    Grasp,
+    GripperSpec,
+    Keypoints3D,
+    ObjectModel,
+    RGBDView,
+    SceneSpec,
+    SceneState,
+    SurfaceCloud,
+)
+
+
+@runtime_checkable
+class SimulatorBackend(Protocol):
+    """A physics engine with a Panda arm, a table, a tray and one object.
+
+    Lifecycle: ``reset`` (build and settle), then ``render`` / ``keypoints_world`` /
+    ``execute`` in any order, then ``close``. ``reset`` may be called again for a new trial.
+    """
+
+    name: str
+
+    def reset(self, scene: SceneSpec, seed: int) -> SceneState:
+        """Build the world for ``scene``, settle the object on the tray, return its rest pose.
+
+        Raises :class:`~taskgrasp_core.errors.UnreachableError` if the object pose is out of the
+        arm's reach or inside the table.
+        """
+        ...
+
+    def render(self, cameras: Sequence[CameraSpec]) -> tuple[RGBDView, ...]:
+        """Render one RGB-D view per camera, with the sensor noise model applied."""
+        ...
+
+    def keypoints_world(self) -> Keypoints3D:
+        """Ground-truth keypoints of the object at its current pose."""
+        ...
+
+    def object_pose(self) -> NDArray[np.float64]:
+        """Current 4x4 ``T_world_obj``."""
+        ...
+
+    def hand_pose(self, joint_positions: Sequence[float]) -> NDArray[np.float64]:
+        """Forward kinematics: ``T_world_hand`` (panda_hand frame) for 7 arm joint angles."""
+        ...
+
+    def execute(
+        self, grasp: Grasp, gripper: GripperSpec, protocol: ExecutionProtocol
+    ) -> ExecutionResult:
+        """Pre-grasp, approach, close, lift and hold; report whether the grasp held.
+
+        A divergence or unreachable pose returns ``failed=True`` with the reason rather than
+        raising, so a sweep goes on.
+        """
+        ...
+
+    def close(self) -> None:
+        """Free the engine's resources."""
+        ...
+
+
+@runtime_checkable
+class FusionMethod(Protocol):
+    """Fuses masked RGB-D views into a :class:`SurfaceCloud`."""
+
+    def fuse(self, views: Sequence[RGBDView]) -> SurfaceCloud:
+        """Fuse ``views`` (all of one object, masks set) into a cloud in the world frame."""
+        ...
+
+
+@runtime_checkable
+class KeypointDetector(Protocol):
+    """Finds the semantic keypoint skeleton of the object."""
+
+    def detect(
+        self, views: Sequence[RGBDView], obj: ObjectModel, truth: Keypoints3D | None
+    ) -> Keypoints3D:
+        """Return the 3D skeleton. ``truth`` is the simulator's ground truth where known;
+        detectors that learn from images must not use it."""
+        ...
+
+
+@runtime_checkable
+class GripperModel(Protocol):
+    """A gripper's geometry and its closing behaviour against a point cloud."""
+
+    spec: GripperSpec
+
+    def close_on(
+        self, cloud: SurfaceCloud, T_world_gripper: NDArray[np.float64], support_z_m: float
+    ) -> Grasp | None:
+        """Close along the eigengrasp from fully open at ``T_world_gripper``.
+
+        Returns the grasp with its contacts, or None if the fingers do not both make contact,
+        the body collides with the cloud, or any part goes below ``support_z_m``.
+        """
+        ...

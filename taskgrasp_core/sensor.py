@@ -1,0 +1,139 @@
+"""RealSense D415-like depth noise model (paper, Section IV-A, eqs. 6-8).
+
+Both simulator backends render ideal depth and pass it through :func:`apply_depth_noise`, so the
+two engines see the same sensor; fusion plugins use :func:`depth_variance_m2` for sigma^2_sens.
+
+Choice (the paper is silent): sigma^2_sens is the sum of the *squared* errors,
+``(E_drms^2 + E_theta^2)``, i.e. the two error sources are treated as independent standard
+deviations whose variances add. ``combine="sum_of_errors"`` gives the literal reading,
+``sigma_sens = E_drms + E_theta``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from taskgrasp_core.errors import ConfigError
+
+Float = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DepthNoiseModel:
+    """Parameters of the depth noise model.
+
+    Attributes:
+        x_res_px: horizontal resolution used in eq. 7 (1280 for the D415).
+        hfov_deg: horizontal field of view used in eq. 7 (65 for the D415).
+        subpixel: the 0.08 subpixel disparity accuracy of eq. 6.
+        baseline_mm: the 55 mm stereo baseline of eq. 6.
+        max_incidence_deg: pixels seen at a steeper angle than this return no depth; eq. 8
+            diverges at 90 degrees.
+        combine: how the two errors form sigma^2_sens (see module docstring).
+        enabled: False renders ideal depth (variance still reported).
+    """
+
+    x_res_px: int = 1280
+    hfov_deg: float = 65.0
+    subpixel: float = 0.08
+    baseline_mm: float = 55.0
+    max_incidence_deg: float = 80.0
+    combine: Literal["sum_of_squares", "sum_of_errors"] = "sum_of_squares"
+    enabled: bool = True
+
+    def __post_init__(self) -> None:
+        if self.combine not in ("sum_of_squares", "sum_of_errors"):
+            raise ConfigError(
+                f"sensor.combine: expected 'sum_of_squares' or 'sum_of_errors', got {self.combine!r}"
+            )
+
+    @property
+    def focal_px(self) -> float:
+        """eq. 7: f = 0.5 X_res / tan(HFOV / 2)."""
+        return 0.5 * self.x_res_px / math.tan(math.radians(self.hfov_deg) / 2.0)
+
+
+def depth_rms_error_mm(depth_mm: Float, model: DepthNoiseModel) -> Float:
+    """eq. 6: E_drms = 0.08 d^2 / (55 f), d in mm, result in mm."""
+    d = np.asarray(depth_mm, dtype=np.float64)
+    return model.subpixel * d**2 / (model.baseline_mm * model.focal_px)  # eq. 6
+
+
+def incidence_error_mm(theta_rad: Float) -> Float:
+    """eq. 8: E_theta = theta / (pi/2 - theta)^2, theta in [0, pi/2), result in mm."""
+    t = np.asarray(theta_rad, dtype=np.float64)
+    return t / (np.pi / 2.0 - t) ** 2  # eq. 8
+
+
+def depth_variance_m2(depth_m: Float, theta_rad: Float, model: DepthNoiseModel) -> Float:
+    """sigma^2_sens in m^2 per pixel from depth (m) and incidence angle (rad)."""
+    e_d = depth_rms_error_mm(np.asarray(depth_m) * 1000.0, model)
+    theta = np.clip(np.asarray(theta_rad, dtype=np.float64), 0.0, np.pi / 2 - 1e-3)
+    e_t = incidence_error_mm(theta)
+    if model.combine == "sum_of_squares":
+        var_mm2 = e_d**2 + e_t**2
+    else:
+        var_mm2 = (e_d + e_t) ** 2
+    return var_mm2 * 1e-6
+
+
+def incidence_angles(depth_m: Float, fx: float, fy: float, cx: float, cy: float) -> Float:
+    """Angle between each pixel's camera ray and the surface normal estimated from depth.
+
+    Normals come from central differences of the back-projected depth image; pixels without
+    depth or without a valid neighbourhood get pi/2 (treated as grazing).
+    """
+    d = np.asarray(depth_m, dtype=np.float64)
+    h, w = d.shape
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    X = np.stack([(u - cx) / fx * d, (v - cy) / fy * d, d], axis=-1)
+    dx = np.zeros_like(X)
+    dy = np.zeros_like(X)
+    dx[:, 1:-1] = X[:, 2:] - X[:, :-2]
+    dy[1:-1, :] = X[2:, :] - X[:-2, :]
+    n = np.cross(dx, dy)
+    norm = np.linalg.norm(n, axis=-1)
+    ray = X / np.maximum(np.linalg.norm(X, axis=-1, keepdims=True), 1e-12)
+    cos = np.abs(np.sum(n * ray, axis=-1)) / np.maximum(norm, 1e-12)
+    theta = np.arccos(np.clip(cos, 0.0, 1.0))
+    valid = (d > 0) & (norm > 0)
+    valid[:, 1:-1] &= (d[:, 2:] > 0) & (d[:, :-2] > 0)
+    valid[1:-1, :] &= (d[2:, :] > 0) & (d[:-2, :] > 0)
+    valid[[0, -1], :] = False
+    valid[:, [0, -1]] = False
+    return np.where(valid, theta, np.pi / 2)
+
+
+def apply_depth_noise(
+    depth_m: Float,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    model: DepthNoiseModel,
+    rng: np.random.Generator,
+) -> tuple[Float, Float]:
+    """Noisy depth and its per-pixel variance (m^2) from an ideal depth image (m).
+
+    Pixels whose incidence angle exceeds ``model.max_incidence_deg`` return 0 depth, as a
+    stereo camera loses grazing surfaces. Returns ``(depth_m, depth_var_m2)``, both (H, W)
+    float64, with variance 0 where depth is 0.
+    """
+    d = np.asarray(depth_m, dtype=np.float64)
+    theta = incidence_angles(d, fx, fy, cx, cy)
+    var = depth_variance_m2(d, theta, model)
+    keep = (d > 0) & (theta < math.radians(model.max_incidence_deg))
+    # Edge pixels with no neighbourhood keep their depth; their theta is pi/2 by convention,
+    # so judge them by depth alone and give them the variance of a 60-degree view.
+    edge = (d > 0) & (theta >= np.pi / 2 - 1e-9)
+    var = np.where(edge, depth_variance_m2(d, np.full_like(d, math.radians(60.0)), model), var)
+    keep |= edge
+    out = np.where(keep, d, 0.0)
+    if model.enabled:
+        out = np.where(keep, out + rng.standard_normal(d.shape) * np.sqrt(var), 0.0)
+    return out, np.where(keep, var, 0.0)

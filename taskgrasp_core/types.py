@@ -1,0 +1,503 @@
+"""Typed payloads that cross hook boundaries.
+
+Every payload is a frozen dataclass. Arrays are documented with shape, dtype, unit and frame,
+and are validated in ``__post_init__`` (a wrong shape raises :class:`InputError` naming the
+field and what arrived). Arrays are converted to float64 where the docs say float64, so no
+silent float32 arithmetic happens downstream.
+
+Frames: ``world`` is the simulator world (z up, table top at ``SceneLayout.table_top_z_m``);
+``obj`` is an object's own mesh frame; ``cam`` is an OpenCV camera; ``gripper`` is the tool
+centre point (TCP) frame of a gripper (see :class:`GripperSpec`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from taskgrasp_core.errors import InputError
+from taskgrasp_core.geometry import as_pose
+
+Float = NDArray[np.float64]
+Int = NDArray[np.int64]
+Bool = NDArray[np.bool_]
+
+
+def _array(
+    owner: object, name: str, dtype: Any, shape: tuple[int | None, ...], value: Any
+) -> np.ndarray:
+    """Convert ``value`` to ``dtype`` and check it against ``shape`` (None = any length)."""
+    arr = np.asarray(value, dtype=dtype)
+    ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+    if not ok:
+        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        raise InputError(
+            f"{type(owner).__name__}.{name}: expected shape {want}, got {tuple(arr.shape)}"
+        )
+    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+        raise InputError(f"{type(owner).__name__}.{name}: contains non-finite values")
+    arr.setflags(write=False)
+    object.__setattr__(owner, name, arr)
+    return arr
+
+
+def _pose(owner: object, name: str, value: Any) -> None:
+    T = as_pose(value, f"{type(owner).__name__}.{name}").copy()
+    T.setflags(write=False)
+    object.__setattr__(owner, name, T)
+
+
+# --------------------------------------------------------------------------------------------
+# Cameras and images
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics of an undistorted image, in pixels."""
+
+    width_px: int
+    height_px: int
+    fx_px: float
+    fy_px: float
+    cx_px: float
+    cy_px: float
+
+    def __post_init__(self) -> None:
+        if self.width_px <= 0 or self.height_px <= 0:
+            raise InputError(
+                f"CameraIntrinsics: image size must be positive, got "
+                f"{self.width_px}x{self.height_px}"
+            )
+        if self.fx_px <= 0 or self.fy_px <= 0:
+            raise InputError(
+                f"CameraIntrinsics: focal lengths must be positive, got {self.fx_px}, {self.fy_px}"
+            )
+
+    @classmethod
+    def from_hfov(cls, width_px: int, height_px: int, hfov_rad: float) -> CameraIntrinsics:
+        """Square pixels, principal point at the image centre, focal length of eq. 7.
+
+        ``f = 0.5 * X_res / tan(HFOV / 2)`` (eq. 7).
+        """
+        f = 0.5 * width_px / math.tan(hfov_rad / 2.0)  # eq. 7
+        return cls(width_px, height_px, f, f, (width_px - 1) / 2.0, (height_px - 1) / 2.0)
+
+    @property
+    def K(self) -> Float:
+        """3x3 camera matrix."""
+        return np.array(
+            [[self.fx_px, 0.0, self.cx_px], [0.0, self.fy_px, self.cy_px], [0.0, 0.0, 1.0]]
+        )
+
+    @property
+    def vfov_rad(self) -> float:
+        """Vertical field of view."""
+        return 2.0 * math.atan(0.5 * self.height_px / self.fy_px)
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """A named camera: intrinsics and pose ``T_world_cam`` (OpenCV axes, 4x4 float64)."""
+
+    name: str
+    intrinsics: CameraIntrinsics
+    T_world_cam: Float
+
+    def __post_init__(self) -> None:
+        _pose(self, "T_world_cam", self.T_world_cam)
+
+
+@dataclass(frozen=True)
+class RGBDView:
+    """One rendered (or recorded) RGB-D view of the scene.
+
+    Attributes:
+        camera: the camera that took the view.
+        rgb: (H, W, 3) uint8 colour image.
+        depth_m: (H, W) float64 depth along the optical axis, metres; 0 where there is no
+            return (background beyond the far plane, or a pixel the noise model dropped).
+        mask: (H, W) bool, True on pixels of the target object.
+        depth_var_m2: (H, W) float64 per-pixel depth variance, m^2, from the sensor model
+            (:mod:`taskgrasp_core.sensor`); 0 where ``depth_m`` is 0.
+    """
+
+    camera: CameraSpec
+    rgb: NDArray[np.uint8]
+    depth_m: Float
+    mask: Bool
+    depth_var_m2: Float
+
+    def __post_init__(self) -> None:
+        h, w = self.camera.intrinsics.height_px, self.camera.intrinsics.width_px
+        _array(self, "rgb", np.uint8, (h, w, 3), self.rgb)
+        _array(self, "depth_m", np.float64, (h, w), self.depth_m)
+        _array(self, "mask", np.bool_, (h, w), self.mask)
+        _array(self, "depth_var_m2", np.float64, (h, w), self.depth_var_m2)
+
+
+# --------------------------------------------------------------------------------------------
+# Perception results
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SurfaceCloud:
+    """The object's fused surface as a point cloud, in the world frame.
+
+    Attributes:
+        points_world: (N, 3) float64, metres.
+        normals_world: (N, 3) float64 unit normals pointing out of the object.
+        uncertainty: (N,) float64 ``c`` of eq. 4: the fused depth variance at the point, m^2;
+            0 when the fusion method models no uncertainty.
+        surface_variation: (N,) float64 ``u`` of eq. 4 (Pauly 2002): lambda_min / sum(lambda)
+            of the local covariance, in [0, 1/3].
+    """
+
+    points_world: Float
+    normals_world: Float
+    uncertainty: Float
+    surface_variation: Float
+
+    def __post_init__(self) -> None:
+        p = _array(self, "points_world", np.float64, (None, 3), self.points_world)
+        n = len(p)
+        _array(self, "normals_world", np.float64, (n, 3), self.normals_world)
+        _array(self, "uncertainty", np.float64, (n,), self.uncertainty)
+        _array(self, "surface_variation", np.float64, (n,), self.surface_variation)
+
+    def __len__(self) -> int:
+        return len(self.points_world)
+
+
+@dataclass(frozen=True)
+class Keypoints3D:
+    """A semantic keypoint skeleton in the world frame.
+
+    Attributes:
+        names: keypoint names, in the order of the rows of ``positions_world``.
+        positions_world: (K, 3) float64, metres.
+        links: pairs of indices into ``names`` joined by a skeleton link.
+        confidence: (K,) float64 in [0, 1]; 1 for ground truth.
+    """
+
+    names: tuple[str, ...]
+    positions_world: Float
+    links: tuple[tuple[int, int], ...]
+    confidence: Float
+
+    def __post_init__(self) -> None:
+        k = len(self.names)
+        _array(self, "positions_world", np.float64, (k, 3), self.positions_world)
+        _array(self, "confidence", np.float64, (k,), self.confidence)
+        for a, b in self.links:
+            if not (0 <= a < k and 0 <= b < k) or a == b:
+                raise InputError(f"Keypoints3D.links: bad link ({a}, {b}) for {k} keypoints")
+
+    def position(self, name: str) -> Float:
+        """Position of the keypoint called ``name``."""
+        try:
+            return np.asarray(self.positions_world[self.names.index(name)])
+        except ValueError:
+            raise InputError(f"no keypoint {name!r}; have {list(self.names)}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# Objects and scenes
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    """A graspable object: render mesh with part labels, keypoints, collision and mass model.
+
+    Everything is in the object's own frame ``obj`` (metres), whose origin and axes are the
+    generator's choice; simulators place it with ``T_world_obj``.
+
+    Attributes:
+        class_name: object class, e.g. ``"screwdriver"``.
+        instance: instance name, e.g. ``"canonical_0"`` or ``"random_7"``.
+        vertices_obj: (V, 3) float64 vertices of the watertight render/perception mesh.
+        faces: (F, 3) int64 triangle vertex indices, counter-clockwise seen from outside.
+        part_names: names of the labelled parts, e.g. ``("handle", "shaft", "tip")``.
+        face_parts: (F,) int64 index into ``part_names`` for every triangle.
+        keypoint_names: semantic keypoint names of the class, in a fixed class order.
+        keypoints_obj: (K, 3) float64 keypoint positions.
+        keypoint_links: skeleton links as index pairs into ``keypoint_names``.
+        collision_hulls: convex pieces (each (n_i, 3) float64 vertices) whose union is the
+            collision model; concavities that matter (a cup's cavity, a handle loop) are kept
+            by using several pieces.
+        hull_friction: (H,) float64 sliding friction coefficient per collision hull.
+        mass_kg: total mass.
+        com_obj: (3,) float64 centre of mass.
+        inertia_obj: (3, 3) float64 inertia tensor about the centre of mass, axes of ``obj``,
+            kg m^2.
+        part_rgba: (P, 4) float64 display colour per part, in [0, 1].
+    """
+
+    class_name: str
+    instance: str
+    vertices_obj: Float
+    faces: Int
+    part_names: tuple[str, ...]
+    face_parts: Int
+    keypoint_names: tuple[str, ...]
+    keypoints_obj: Float
+    keypoint_links: tuple[tuple[int, int], ...]
+    collision_hulls: tuple[Float, ...]
+    hull_friction: Float
+    mass_kg: float
+    com_obj: Float
+    inertia_obj: Float
+    part_rgba: Float
+
+    def __post_init__(self) -> None:
+        v = _array(self, "vertices_obj", np.float64, (None, 3), self.vertices_obj)
+        f = _array(self, "faces", np.int64, (None, 3), self.faces)
+        if len(f) and (f.min() < 0 or f.max() >= len(v)):
+            raise InputError("ObjectModel.faces: index out of range of vertices_obj")
+        fp = _array(self, "face_parts", np.int64, (len(f),), self.face_parts)
+        if len(fp) and (fp.min() < 0 or fp.max() >= len(self.part_names)):
+            raise InputError("ObjectModel.face_parts: index out of range of part_names")
+        k = len(self.keypoint_names)
+        _array(self, "keypoints_obj", np.float64, (k, 3), self.keypoints_obj)
+        hulls = tuple(np.asarray(h, dtype=np.float64) for h in self.collision_hulls)
+        for i, h in enumerate(hulls):
+            if h.ndim != 2 or h.shape[1] != 3 or len(h) < 4:
+                raise InputError(
+                    f"ObjectModel.collision_hulls[{i}]: expected (n>=4, 3), got {h.shape}"
+                )
+            h.setflags(write=False)
+        object.__setattr__(self, "collision_hulls", hulls)
+        _array(self, "hull_friction", np.float64, (len(hulls),), self.hull_friction)
+        if not self.mass_kg > 0:
+            raise InputError(f"ObjectModel.mass_kg: must be positive, got {self.mass_kg}")
+        _array(self, "com_obj", np.float64, (3,), self.com_obj)
+        _array(self, "inertia_obj", np.float64, (3, 3), self.inertia_obj)
+        _array(self, "part_rgba", np.float64, (len(self.part_names), 4), self.part_rgba)
+
+    def keypoint(self, name: str) -> Float:
+        """Keypoint ``name`` in the object frame."""
+        try:
+            return np.asarray(self.keypoints_obj[self.keypoint_names.index(name)])
+        except ValueError:
+            raise InputError(
+                f"{self.class_name} has no keypoint {name!r}; have {list(self.keypoint_names)}"
+            ) from None
+
+    @property
+    def vertex_rgba(self) -> Float:
+        """(V, 4) colour per vertex: the colour of the part of the last face that uses it."""
+        out = np.tile((0.6, 0.6, 0.6, 1.0), (len(self.vertices_obj), 1))
+        out[self.faces.reshape(-1)] = np.repeat(self.part_rgba[self.face_parts], 3, axis=0)
+        return out
+
+
+@dataclass(frozen=True)
+class SceneLayout:
+    """Where the robot, table and tray stand (world frame, metres).
+
+    The Panda's base (``panda_link0``) is at the world origin on the table top. The tray is a
+    shallow grey box centred at ``tray_center_xy_m`` whose floor top lies at
+    ``table_top_z_m + tray_floor_height_m``.
+    """
+
+    table_top_z_m: float = 0.0
+    table_size_m: tuple[float, float] = (1.6, 1.2)
+    table_center_xy_m: tuple[float, float] = (0.45, 0.0)
+    tray_center_xy_m: tuple[float, float] = (0.5, 0.0)
+    tray_size_m: tuple[float, float] = (0.40, 0.32)
+    tray_floor_height_m: float = 0.01
+    tray_wall_height_m: float = 0.03
+    tray_wall_thickness_m: float = 0.01
+
+    @property
+    def support_z_m(self) -> float:
+        """Height of the surface objects rest on (the tray floor's top)."""
+        return self.table_top_z_m + self.tray_floor_height_m
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """What a simulator builds for one trial: the layout and one object at an initial pose."""
+
+    layout: SceneLayout
+    object: ObjectModel
+    T_world_obj: Float
+
+    def __post_init__(self) -> None:
+        _pose(self, "T_world_obj", self.T_world_obj)
+
+
+@dataclass(frozen=True)
+class SceneState:
+    """The scene after it settled: the object's resting pose and the support plane height."""
+
+    T_world_obj: Float
+    support_z_m: float
+
+    def __post_init__(self) -> None:
+        _pose(self, "T_world_obj", self.T_world_obj)
+
+
+# --------------------------------------------------------------------------------------------
+# Grippers and grasps
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned box in some frame: centre (3,) and half extents (3,), metres."""
+
+    center: tuple[float, float, float]
+    half_extents: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class GripperSpec:
+    """Geometry of a gripper that grasp planners and robot backends agree on.
+
+    The ``gripper`` (TCP) frame: origin between the finger pads, z along the approach
+    direction (from the palm toward the fingertips), y along the closing axis of the first
+    finger's motion (the Panda's left finger opens toward +y), x = y cross z. For the Panda it
+    has the orientation of ``panda_hand`` and lies ``T_hand_tcp`` in front of it.
+
+    Attributes:
+        name: registered gripper name (``"panda"``).
+        T_hand_tcp: 4x4 pose of the TCP frame in the hand (flange-mounted) frame.
+        max_width_m: largest opening between the finger pads.
+        min_width_m: opening when fully closed.
+        palm_boxes_tcp: collision boxes of the palm/body in the TCP frame.
+        finger_pad: box of one finger in the TCP frame at zero opening for the +y finger; the
+            -y finger is its mirror image. The pad's inner face lies at y = 0 at zero opening.
+        eigengrasps: (E, D) float64 eigengrasp basis over the D finger joints (Ciocarlie 2007);
+            a parallel jaw has one, the opening.
+        max_force_n: grip force the backend applies when closing.
+    """
+
+    name: str
+    T_hand_tcp: Float
+    max_width_m: float
+    min_width_m: float
+    palm_boxes_tcp: tuple[Box, ...]
+    finger_pad: Box
+    eigengrasps: Float
+    max_force_n: float
+
+    def __post_init__(self) -> None:
+        _pose(self, "T_hand_tcp", self.T_hand_tcp)
+        _array(self, "eigengrasps", np.float64, (None, None), self.eigengrasps)
+        if not 0 <= self.min_width_m < self.max_width_m:
+            raise InputError(
+                f"GripperSpec {self.name}: need 0 <= min_width_m < max_width_m, got "
+                f"{self.min_width_m}, {self.max_width_m}"
+            )
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """A closed grasp in the world frame.
+
+    Attributes:
+        T_world_gripper: 4x4 TCP pose (see :class:`GripperSpec` for the axes).
+        width_m: opening between the pads when they touch the object.
+        contacts_world: (k, 3) float64 finger contact points on the object surface.
+        contact_normals_world: (k, 3) float64 outward surface normals at the contacts.
+        finger_directions_world: (k, 3) float64 unit direction in which each finger presses.
+        seed_index: index of the seed point in the cloud, -1 if not from a seed.
+    """
+
+    T_world_gripper: Float
+    width_m: float
+    contacts_world: Float
+    contact_normals_world: Float
+    finger_directions_world: Float
+    seed_index: int = -1
+
+    def __post_init__(self) -> None:
+        _pose(self, "T_world_gripper", self.T_world_gripper)
+        c = _array(self, "contacts_world", np.float64, (None, 3), self.contacts_world)
+        _array(self, "contact_normals_world", np.float64, (len(c), 3), self.contact_normals_world)
+        _array(
+            self, "finger_directions_world", np.float64, (len(c), 3), self.finger_directions_world
+        )
+        if self.width_m < 0:
+            raise InputError(f"Grasp.width_m: must be >= 0, got {self.width_m}")
+
+
+@dataclass(frozen=True)
+class ScoredGrasp:
+    """A grasp with its criterion values P_i (None where a criterion is inactive) and total."""
+
+    grasp: Grasp
+    terms: Mapping[str, float | None]
+    total: float
+
+
+@dataclass(frozen=True)
+class ExecutionProtocol:
+    """How a backend executes a grasp (paper: lift 10 cm, hold 10 s)."""
+
+    pregrasp_offset_m: float = 0.10
+    approach_speed_m_s: float = 0.10
+    close_time_s: float = 1.0
+    lift_height_m: float = 0.10
+    lift_speed_m_s: float = 0.10
+    hold_time_s: float = 10.0
+    success_min_raise_m: float = 0.08
+
+
+@dataclass(frozen=True)
+class ExecutionResult:
+    """Outcome of executing one grasp.
+
+    Attributes:
+        stable: object still between the fingers and raised at least
+            ``ExecutionProtocol.success_min_raise_m`` at the end of the hold.
+        final_height_m: rise of the object's centre of mass above its resting height at the end.
+        failed: the trial ended abnormally (unreachable pose, divergence) rather than by a
+            dropped object; ``reason`` says why.
+        reason: short human-readable outcome.
+        contact_parts: names of the object parts the fingers touched when closed.
+        phase_times_s: simulated seconds spent in each phase.
+    """
+
+    stable: bool
+    final_height_m: float
+    failed: bool = False
+    reason: str = ""
+    contact_parts: tuple[str, ...] = ()
+    phase_times_s: Mapping[str, float] = field(default_factory=dict)
+
+
+def as_points(value: Any, name: str) -> Float:
+    """Validate an (N, 3) float array of points."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InputError(f"{name}: expected shape (N, 3), got {arr.shape}")
+    return arr
+
+
+__all__: Sequence[str] = (
+    "Box",
+    "CameraIntrinsics",
+    "CameraSpec",
+    "ExecutionProtocol",
+    "ExecutionResult",
+    "Grasp",
+    "GripperSpec",
+    "Keypoints3D",
+    "ObjectModel",
+    "RGBDView",
+    "SceneLayout",
+    "SceneSpec",
+    "SceneState",
+    "ScoredGrasp",
+    "SurfaceCloud",
+    "as_points",
+)
