@@ -463,7 +463,9 @@ class ExecutionResult:
         failed: the trial ended abnormally (unreachable pose, divergence) rather than by a
             dropped object; ``reason`` says why.
         reason: short human-readable outcome.
-        contact_parts: names of the object parts the fingers touched when closed.
+        finger_contacts_obj: (k, 3) float64 finger-object contact points in the object frame,
+            read from the engine once the gripper has closed (before the lift); empty (0, 3)
+            if the fingers touched nothing. Task suitability is judged from these.
         phase_times_s: simulated seconds spent in each phase.
     """
 
@@ -471,8 +473,11 @@ class ExecutionResult:
     final_height_m: float
     failed: bool = False
     reason: str = ""
-    contact_parts: tuple[str, ...] = ()
+    finger_contacts_obj: Float = field(default_factory=lambda: np.zeros((0, 3)))
     phase_times_s: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _array(self, "finger_contacts_obj", np.float64, (None, 3), self.finger_contacts_obj)
 
 
 def as_points(value: Any, name: str) -> Float:
