@@ -103,19 +103,8 @@ def sweep(
     Handles, shafts, loops and bodies of revolution (a straight path with circles of varying
     radius) all come from this one builder, so their meshes share one construction.
     """
-    P = np.asarray(path, dtype=np.float64)
-    n = len(P)
-    S = np.asarray(sections, dtype=np.float64)
-    if S.ndim == 2:
-        S = np.repeat(S[None], n, axis=0)
-    m = S.shape[1]
-    T = np.gradient(P, axis=0)
-    T /= np.linalg.norm(T, axis=1, keepdims=True)
-    s = np.asarray(side, dtype=np.float64)
-    E1 = s[None] - (T @ s)[:, None] * T
-    E1 /= np.linalg.norm(E1, axis=1, keepdims=True)
-    E2 = np.cross(T, E1)
-    ring = P[:, None, :] + S[:, :, 0:1] * E1[:, None, :] + S[:, :, 1:2] * E2[:, None, :]
+    ring = sweep_rings(path, sections, side)
+    n, m = ring.shape[:2]
     V = np.concatenate([ring.reshape(-1, 3), ring[0].mean(0)[None], ring[-1].mean(0)[None]])
     faces = []
     idx = np.arange(n * m).reshape(n, m)
@@ -128,6 +117,36 @@ def sweep(
     faces.append(np.stack([np.full(m, c0), np.roll(idx[0], -1), idx[0]], 1))
     faces.append(np.stack([np.full(m, c1), idx[-1], np.roll(idx[-1], -1)], 1))
     return _manifold_from_arrays(V, np.concatenate(faces))
+
+
+def sweep_rings(
+    path: ArrayLike,
+    sections: ArrayLike | Sequence[ArrayLike],
+    side: ArrayLike = (0.0, 1.0, 0.0),
+) -> Float:
+    """(n, m, 3) section polygons placed along ``path`` (the vertices :func:`sweep` uses).
+
+    Collision pieces of curved parts are hulls of consecutive rings.
+    """
+    P = np.asarray(path, dtype=np.float64)
+    n = len(P)
+    S = np.asarray(sections, dtype=np.float64)
+    if S.ndim == 2:
+        S = np.repeat(S[None], n, axis=0)
+    T = np.gradient(P, axis=0)
+    T /= np.linalg.norm(T, axis=1, keepdims=True)
+    s = np.asarray(side, dtype=np.float64)
+    E1 = s[None] - (T @ s)[:, None] * T
+    E1 /= np.linalg.norm(E1, axis=1, keepdims=True)
+    E2 = np.cross(T, E1)
+    return P[:, None, :] + S[:, :, 0:1] * E1[:, None, :] + S[:, :, 1:2] * E2[:, None, :]
+
+
+def segment_hulls(rings: Float, pieces: int) -> list[Float]:
+    """Split swept rings (n, m, 3) into ``pieces`` convex collision pieces along the path."""
+    n = len(rings)
+    cuts = np.unique(np.linspace(0, n - 1, pieces + 1).round().astype(int))
+    return [rings[a : b + 1].reshape(-1, 3) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
 
 
 def circle(radius_m: float, segments: int = 24, phase_rad: float | None = None) -> Float:
@@ -368,6 +387,7 @@ def assemble(
     down: ArrayLike = (0.0, 0.0, -1.0),
     max_tilt_deg: float = 45.0,
     relabel: Relabel | None = None,
+    recenter_xy: bool = True,
 ) -> ObjectModel:
     """Union labelled parts into an :class:`ObjectModel` in its resting pose (module doc).
 
@@ -375,6 +395,8 @@ def assemble(
         relabel: optional ``(vertices, faces, labels) -> labels`` applied to the union's
             triangle labels (indices into ``part_names``) in the build frame, for parts that
             are regions of one solid (a cup's rim is the top band of its body).
+        recenter_xy: put the footprint's bounding-box centre at x = y = 0 (False keeps the
+            build frame's x, y, e.g. a cup's axis).
     """
     names = tuple(part_names)
     ids: dict[int, int] = {}
@@ -417,8 +439,8 @@ def assemble(
     Vr = V @ R.T
     t = np.array(
         [
-            -(Vr[:, 0].min() + Vr[:, 0].max()) / 2,
-            -(Vr[:, 1].min() + Vr[:, 1].max()) / 2,
+            -(Vr[:, 0].min() + Vr[:, 0].max()) / 2 if recenter_xy else 0.0,
+            -(Vr[:, 1].min() + Vr[:, 1].max()) / 2 if recenter_xy else 0.0,
             -Vr[:, 2].min(),
         ]
     )
