@@ -16,6 +16,7 @@ Importing this module does not import pybullet; ``reset`` connects a DIRECT (hea
 
 from __future__ import annotations
 
+import contextlib
 import math
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -25,8 +26,21 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from taskgrasp_plugins.simulators.common import (
+    ARM_JOINTS,
+    ARM_LOWER,
+    ARM_UPPER,
+    FINGER_JOINTS,
+    FINGER_MAX_M,
+    HAND_LINK,
+    HOME_Q,
+    hand_waypoints,
+    interpolate_poses,
+    panda_urdf_path,
+    stability_verdict,
+)
 
-from taskgrasp_core.errors import ConfigError, SimulationError, UnreachableError
+from taskgrasp_core.errors import ConfigError, InputError, SimulationError, UnreachableError
 from taskgrasp_core.geometry import (
     invert,
     make_pose,
@@ -50,19 +64,6 @@ from taskgrasp_core.types import (
     SceneSpec,
     SceneState,
 )
-from taskgrasp_plugins.simulators.common import (
-    ARM_JOINTS,
-    ARM_LOWER,
-    ARM_UPPER,
-    FINGER_JOINTS,
-    FINGER_MAX_M,
-    HAND_LINK,
-    HOME_Q,
-    hand_waypoints,
-    interpolate_poses,
-    panda_urdf_path,
-    stability_verdict,
-)
 
 Float = NDArray[np.float64]
 
@@ -85,15 +86,17 @@ def tray_boxes(layout: SceneLayout) -> list[tuple[tuple[float, ...], tuple[float
     """The tray as ``(center_world, half_extents)`` boxes: the floor and four walls.
 
     The floor covers the tray's whole footprint from the table top to ``support_z_m``; the
-    walls stand on the table inside the footprint and rise ``tray_wall_height_m`` above the
-    floor. The walls along x span the full width, those along y fit between them.
+    walls stand on the table inside the footprint. As in the MuJoCo scene
+    (:mod:`taskgrasp_plugins.simulators.mujoco_scene`), ``tray_wall_height_m`` is the tray's
+    total height above the table. The walls at +-x span the full width, those at +-y fit
+    between them.
     """
     cx, cy = layout.tray_center_xy_m
     sx, sy = layout.tray_size_m
     t = layout.tray_wall_thickness_m
     z0 = layout.table_top_z_m
     floor_h = layout.tray_floor_height_m
-    wall_h = floor_h + layout.tray_wall_height_m
+    wall_h = max(layout.tray_wall_height_m, floor_h)
     out: list[tuple[tuple[float, ...], tuple[float, ...]]] = [
         ((cx, cy, z0 + floor_h / 2), (sx / 2, sy / 2, floor_h / 2))
     ]
@@ -119,21 +122,27 @@ class PybulletPandaBackend:
 
     Args:
         timestep_s: physics step; PyBullet's solver is tuned for 240 Hz.
-        num_solver_iterations: constraint-solver iterations per step (PyBullet's default is
+        solver_iterations: constraint-solver iterations per step (PyBullet's default is
             50); more iterations keep stiff finger contacts from creeping during the hold.
-        finger_lateral_friction: Coulomb friction of the finger pads. PyBullet multiplies the
+        finger_friction: Coulomb friction of the finger pads. PyBullet multiplies the
             two bodies' coefficients, so with 1.0 a contact's friction is the object hull's.
-        finger_spinning_friction: torsional friction of the finger pads (m), resisting the
-            object turning about the contact normal like a soft rubber pad.
-        support_lateral_friction: friction of table and tray (multiplied by the object's).
-        finger_force_n: grip force per finger; None takes ``GripperSpec.max_force_n``.
+        torsional_friction_m: spinning friction of the finger pads (m), resisting the object
+            turning about the contact normal like a soft rubber pad. Bullet combines it as
+            ``s_finger * mu_object``, so the effective value scales with the hull friction.
+        table_friction: friction of table and tray (multiplied by the object's).
+        solver_iterations: see above (``numSolverIterations``).
+        grip_force_n: grip force per finger; None takes ``GripperSpec.max_force_n``.
         settle_time_s: simulated time the object is left to come to rest in ``reset``.
-        waypoint_step_m: spacing of the Cartesian waypoints of approach and lift.
-        ik_position_tol_m: largest position error of an accepted IK solution.
-        ik_rotation_tol_deg: largest orientation error of an accepted IK solution.
-        near_m: near clipping plane of the cameras.
-        far_m: far clipping plane; farther surfaces return no depth.
-        sensor: fields of :class:`~taskgrasp_core.sensor.DepthNoiseModel`; None = defaults.
+        path_step_m: spacing of the Cartesian waypoints of approach and lift.
+        ik_tolerance_m: largest position error of an accepted IK solution.
+        ik_tolerance_deg: largest orientation error of an accepted IK solution.
+        znear_m: near clipping plane of the cameras.
+        zfar_m: far clipping plane; farther surfaces return no depth.
+        depth_noise: fields of :class:`~taskgrasp_core.sensor.DepthNoiseModel`; None = defaults.
+        park_q: arm configuration while the object settles and the rig renders.
+        max_reach_m: largest horizontal distance of the object's centre of mass from the base
+            axis that ``reset`` accepts.
+        max_penetration_m: deepest a hull vertex may start below the surface under it.
     """
 
     name = "pybullet"
@@ -142,45 +151,53 @@ class PybulletPandaBackend:
         self,
         *,
         timestep_s: float = 1.0 / 240.0,
-        num_solver_iterations: int = 150,
-        finger_lateral_friction: float = 1.0,
-        finger_spinning_friction: float = 0.002,
-        support_lateral_friction: float = 1.0,
-        finger_force_n: float | None = None,
+        solver_iterations: int = 150,
+        finger_friction: float = 1.0,
+        torsional_friction_m: float = 0.005,
+        table_friction: float = 1.0,
+        grip_force_n: float | None = None,
         settle_time_s: float = 1.0,
-        waypoint_step_m: float = 0.005,
-        ik_position_tol_m: float = 0.005,
-        ik_rotation_tol_deg: float = 3.0,
-        near_m: float = 0.05,
-        far_m: float = 3.0,
-        sensor: Mapping[str, Any] | None = None,
+        path_step_m: float = 0.005,
+        ik_tolerance_m: float = 0.005,
+        ik_tolerance_deg: float = 3.0,
+        znear_m: float = 0.05,
+        zfar_m: float = 3.0,
+        depth_noise: Mapping[str, Any] | None = None,
+        park_q: Sequence[float] = PARK_Q,
+        max_reach_m: float = MAX_REACH_M,
+        max_penetration_m: float = MAX_PENETRATION_M,
     ) -> None:
         if not timestep_s > 0:
             raise ConfigError(f"sim.timestep_s: expected > 0, got {timestep_s}")
-        if num_solver_iterations < 1:
-            raise ConfigError(
-                f"sim.num_solver_iterations: expected >= 1, got {num_solver_iterations}"
-            )
-        if not 0 < near_m < far_m:
-            raise ConfigError(f"sim.near_m/far_m: need 0 < near < far, got {near_m}, {far_m}")
-        if waypoint_step_m <= 0:
-            raise ConfigError(f"sim.waypoint_step_m: expected > 0, got {waypoint_step_m}")
+        if solver_iterations < 1:
+            raise ConfigError(f"sim.solver_iterations: expected >= 1, got {solver_iterations}")
+        if not 0 < znear_m < zfar_m:
+            raise ConfigError(f"sim.znear_m/zfar_m: need 0 < near < far, got {znear_m}, {zfar_m}")
+        if path_step_m <= 0:
+            raise ConfigError(f"sim.path_step_m: expected > 0, got {path_step_m}")
         try:
-            self.noise = DepthNoiseModel(**dict(sensor or {}))
+            self._noise = DepthNoiseModel(**dict(depth_noise or {}))
         except TypeError as e:
-            raise ConfigError(f"sim.sensor: {e}") from None
+            raise ConfigError(
+                f"sim.depth_noise: {e}; valid keys are those of DepthNoiseModel"
+            ) from None
         self.timestep_s = float(timestep_s)
-        self.num_solver_iterations = int(num_solver_iterations)
-        self.finger_lateral_friction = float(finger_lateral_friction)
-        self.finger_spinning_friction = float(finger_spinning_friction)
-        self.support_lateral_friction = float(support_lateral_friction)
-        self.finger_force_n = None if finger_force_n is None else float(finger_force_n)
+        self.solver_iterations = int(solver_iterations)
+        self.finger_friction = float(finger_friction)
+        self.torsional_friction_m = float(torsional_friction_m)
+        self.table_friction = float(table_friction)
+        self.grip_force_n = None if grip_force_n is None else float(grip_force_n)
         self.settle_time_s = float(settle_time_s)
-        self.waypoint_step_m = float(waypoint_step_m)
-        self.ik_position_tol_m = float(ik_position_tol_m)
-        self.ik_rotation_tol_rad = math.radians(ik_rotation_tol_deg)
-        self.near_m = float(near_m)
-        self.far_m = float(far_m)
+        self.path_step_m = float(path_step_m)
+        self.ik_tolerance_m = float(ik_tolerance_m)
+        self.ik_tolerance_rad = math.radians(ik_tolerance_deg)
+        self.znear_m = float(znear_m)
+        self.zfar_m = float(zfar_m)
+        if len(park_q) != 7:
+            raise ConfigError(f"sim.park_q: expected 7 joint angles, got {list(park_q)}")
+        self.park_q = tuple(float(v) for v in park_q)
+        self.max_reach_m = float(max_reach_m)
+        self.max_penetration_m = float(max_penetration_m)
         self._p: ModuleType | None = None
         self._cid = -1
         self._scene: SceneSpec | None = None
@@ -219,10 +236,8 @@ class PybulletPandaBackend:
     def close(self) -> None:
         """Disconnect the client; safe to call twice."""
         if self._p is not None and self._cid >= 0:
-            try:
+            with contextlib.suppress(self._p.error):
                 self._p.disconnect(physicsClientId=self._cid)
-            except self._p.error:
-                pass
         self._cid = -1
 
     def __del__(self) -> None:
@@ -243,38 +258,22 @@ class PybulletPandaBackend:
         self._call(
             "setPhysicsEngineParameter",
             fixedTimeStep=self.timestep_s,
-            numSolverIterations=self.num_solver_iterations,
+            numSolverIterations=self.solver_iterations,
             deterministicOverlappingPairs=1,
         )
         self._call("setGravity", 0.0, 0.0, -9.81)
         self._build_static(layout)
-        self._robot = self._call(
-            "loadURDF",
-            str(panda_urdf_path()),
-            basePosition=(0.0, 0.0, layout.table_top_z_m),
-            useFixedBase=True,
-        )
-        names = {
-            self._call("getJointInfo", self._robot, j)[1].decode(): j
-            for j in range(self._call("getNumJoints", self._robot))
-        }
-        links = {
-            self._call("getJointInfo", self._robot, j)[12].decode(): j
-            for j in range(self._call("getNumJoints", self._robot))
-        }
-        self._arm_idx = [names[n] for n in ARM_JOINTS]
-        self._finger_idx = [names[n] for n in FINGER_JOINTS]
-        self._hand_idx = links[HAND_LINK]
+        self._load_robot(layout)
         for j in self._finger_idx:
             self._call(
                 "changeDynamics",
                 self._robot,
                 j,
-                lateralFriction=self.finger_lateral_friction,
-                spinningFriction=self.finger_spinning_friction,
+                lateralFriction=self.finger_friction,
+                spinningFriction=self.torsional_friction_m,
             )
-        self._set_arm(PARK_Q, fingers_m=FINGER_MAX_M)
-        self._hold_arm(PARK_Q)
+        self._set_arm(self.park_q, fingers_m=FINGER_MAX_M)
+        self._hold_arm(self.park_q)
         self._command_fingers(FINGER_MAX_M, force_n=20.0, max_speed_m_s=0.2)
         self._object = self._build_object(scene.object, scene.T_world_obj)
         self._step(int(round(self.settle_time_s / self.timestep_s)))
@@ -285,22 +284,59 @@ class PybulletPandaBackend:
         del p
         return SceneState(T, layout.support_z_m)
 
-    @staticmethod
-    def _check_placement(scene: SceneSpec) -> None:
-        """Reject an object out of reach or starting inside the support (UnreachableError)."""
+    def _check_placement(self, scene: SceneSpec) -> None:
+        """Reject an object out of reach or starting inside the support (UnreachableError).
+
+        Same rule as the MuJoCo backend: the centre of mass within ``max_reach_m`` of the base
+        axis; the lowest hull vertex at most ``max_penetration_m`` below the surface under it
+        (the tray floor inside the tray's footprint, else the table top).
+        """
         T = scene.T_world_obj
-        r = float(np.hypot(T[0, 3], T[1, 3]))
-        if r > MAX_REACH_M:
+        com = transform_points(T, scene.object.com_obj[None])[0]
+        r = float(np.hypot(com[0], com[1]))
+        if r > self.max_reach_m:
             raise UnreachableError(
-                f"object at {r:.3f} m from the Panda's base axis; reach is {MAX_REACH_M} m"
+                f"object centre of mass is {r:.3f} m from the Panda's base axis; the backend "
+                f"accepts at most sim.max_reach_m = {self.max_reach_m:.3f} m"
             )
-        low = min(float(transform_points(T, h)[:, 2].min()) for h in scene.object.collision_hulls)
-        support = scene.layout.support_z_m
-        if low < support - MAX_PENETRATION_M:
+        pts = transform_points(T, np.vstack(scene.object.collision_hulls))
+        low = pts[int(np.argmin(pts[:, 2]))]
+        lay = scene.layout
+        inside = (
+            abs(low[0] - lay.tray_center_xy_m[0]) <= lay.tray_size_m[0] / 2
+            and abs(low[1] - lay.tray_center_xy_m[1]) <= lay.tray_size_m[1] / 2
+        )
+        surface = lay.support_z_m if inside else lay.table_top_z_m
+        depth = surface - float(low[2])
+        if depth > self.max_penetration_m:
             raise UnreachableError(
-                f"object's lowest point z={low:.4f} m is {1000 * (support - low):.1f} mm below "
-                f"the support surface z={support:.4f} m (allowed {1000 * MAX_PENETRATION_M} mm)"
+                f"object's lowest collision vertex is {depth * 1000:.1f} mm below the surface "
+                f"under it (z = {surface:.3f} m); at most sim.max_penetration_m = "
+                f"{self.max_penetration_m * 1000:.1f} mm is accepted"
             )
+
+    def _load_robot_only(self) -> None:
+        """A client with just the Panda (base at the origin), for kinematics before reset."""
+        self._connect()
+        self._load_robot(SceneLayout(table_top_z_m=0.0))
+
+    def _load_robot(self, layout: SceneLayout) -> None:
+        """Load the Panda URDF with a fixed base on the table top; index joints and links."""
+        self._robot = self._call(
+            "loadURDF",
+            str(panda_urdf_path()),
+            basePosition=(0.0, 0.0, layout.table_top_z_m),
+            useFixedBase=True,
+        )
+        infos = [
+            self._call("getJointInfo", self._robot, j)
+            for j in range(self._call("getNumJoints", self._robot))
+        ]
+        joints = {i[1].decode(): i[0] for i in infos}
+        links = {i[12].decode(): i[0] for i in infos}
+        self._arm_idx = [joints[n] for n in ARM_JOINTS]
+        self._finger_idx = [joints[n] for n in FINGER_JOINTS]
+        self._hand_idx = links[HAND_LINK]
 
     def _build_static(self, layout: SceneLayout) -> None:
         """Table and tray as one static multibody of boxes."""
@@ -328,9 +364,7 @@ class PybulletPandaBackend:
             rgbaColors=[list(TABLE_RGBA)] + [list(TRAY_RGBA)] * (n - 1),
         )
         self._static = self._call("createMultiBody", 0.0, col, vis, (0.0, 0.0, 0.0))
-        self._call(
-            "changeDynamics", self._static, -1, lateralFriction=self.support_lateral_friction
-        )
+        self._call("changeDynamics", self._static, -1, lateralFriction=self.table_friction)
 
     def _build_object(self, model: ObjectModel, T_world_obj: Float) -> int:
         """The object as a multibody: one link per collision hull, visuals per part.
@@ -407,7 +441,7 @@ class PybulletPandaBackend:
 
     def _set_arm(self, q: Sequence[float], fingers_m: float | None = None) -> None:
         """Teleport the arm (and optionally the fingers) to joint positions, at rest."""
-        for j, v in zip(self._arm_idx, q):
+        for j, v in zip(self._arm_idx, q, strict=True):
             self._call("resetJointState", self._robot, j, float(v), 0.0)
         if fingers_m is not None:
             for j in self._finger_idx:
@@ -448,6 +482,18 @@ class PybulletPandaBackend:
         """Current opening between the pads (sum of both finger joints)."""
         return float(sum(s[0] for s in self._call("getJointStates", self._robot, self._finger_idx)))
 
+    def set_gripper_width(self, width_m: float, settle_s: float = 0.5) -> float:
+        """Command an opening between the pads, simulate ``settle_s``, return the measured one.
+
+        Both fingers are driven to ``width_m / 2`` (clamped to the URDF's 0..0.04 m each) with
+        the URDF's 20 N finger effort; the arm holds its current configuration.
+        """
+        each = float(np.clip(width_m / 2.0, 0.0, FINGER_MAX_M))
+        self._hold_arm(self._arm_q())
+        self._command_fingers(each, force_n=20.0, max_speed_m_s=0.2)
+        self._step(max(1, int(round(settle_s / self.timestep_s))))
+        return self.finger_width_m()
+
     def _hand_T(self) -> Float:
         st = self._call("getLinkState", self._robot, self._hand_idx, computeForwardKinematics=True)
         return make_pose(matrix_from_quat_xyzw(st[5]), st[4])
@@ -455,12 +501,14 @@ class PybulletPandaBackend:
     def hand_pose(self, joint_positions: Sequence[float]) -> Float:
         """Forward kinematics of ``panda_hand`` for 7 arm joint angles; the state is restored."""
         q = np.asarray(joint_positions, dtype=np.float64)
-        if q.shape != (7,):
-            raise ConfigError(f"hand_pose: expected 7 joint angles, got shape {q.shape}")
+        if q.shape != (7,) or not np.all(np.isfinite(q)):
+            raise InputError(f"hand_pose: expected 7 finite joint angles, got {q.tolist()}")
+        if self._cid < 0:
+            self._load_robot_only()
         saved = self._call("getJointStates", self._robot, self._arm_idx)
         self._set_arm(q)
         T = self._hand_T()
-        for j, s in zip(self._arm_idx, saved):
+        for j, s in zip(self._arm_idx, saved, strict=True):
             self._call("resetJointState", self._robot, j, s[0], s[1])
         return T
 
@@ -484,7 +532,7 @@ class PybulletPandaBackend:
         quat = quat_xyzw_from_matrix(T_world_hand[:3, :3]).tolist()
         lower = list(ARM_LOWER) + [0.0, 0.0]
         upper = list(ARM_UPPER) + [FINGER_MAX_M, FINGER_MAX_M]
-        ranges = [u - lo for u, lo in zip(upper, lower)]
+        ranges = [u - lo for u, lo in zip(upper, lower, strict=True)]
         fingers = [s[0] for s in self._call("getJointStates", self._robot, self._finger_idx)]
         self._set_arm(q_seed)
         best = (np.asarray(q_seed, dtype=np.float64), *self._pose_error(T_world_hand))
@@ -523,7 +571,7 @@ class PybulletPandaBackend:
         q = np.asarray(q_seed, dtype=np.float64)
         for i, T in enumerate(poses):
             q, e_pos, e_rot = self._ik(T, q)
-            if e_pos > self.ik_position_tol_m or e_rot > self.ik_rotation_tol_rad:
+            if e_pos > self.ik_tolerance_m or e_rot > self.ik_tolerance_rad:
                 return out, (
                     f"unreachable: {what} waypoint {i + 1}/{len(poses)} missed by "
                     f"{e_pos * 1000:.1f} mm / {math.degrees(e_rot):.1f} deg"
@@ -571,7 +619,7 @@ class PybulletPandaBackend:
         T_world_gl = cam.T_world_cam @ np.diag([1.0, -1.0, -1.0, 1.0])
         view = invert(T_world_gl)
         k = cam.intrinsics
-        w, h, n, f = k.width_px, k.height_px, self.near_m, self.far_m
+        w, h, n, f = k.width_px, k.height_px, self.znear_m, self.zfar_m
         proj = np.zeros((4, 4))
         proj[0, 0] = 2.0 * k.fx_px / w
         proj[0, 2] = 1.0 - (2.0 * k.cx_px + 1.0) / w
@@ -599,7 +647,7 @@ class PybulletPandaBackend:
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(k.height_px, k.width_px, 4)[..., :3]
         z = np.asarray(zbuf, dtype=np.float64).reshape(k.height_px, k.width_px)
         seg_ids = np.asarray(seg, dtype=np.int64).reshape(k.height_px, k.width_px)
-        n, f = self.near_m, self.far_m
+        n, f = self.znear_m, self.zfar_m
         depth = f * n / (f - (f - n) * z)
         depth = np.where((seg_ids >= 0) & (z < 1.0), depth, 0.0)
         return np.ascontiguousarray(rgb), depth, seg_ids == self._object
@@ -611,7 +659,7 @@ class PybulletPandaBackend:
             rgb, depth, mask = self.render_ideal(cam)
             k = cam.intrinsics
             noisy, var = apply_depth_noise(
-                depth, k.fx_px, k.fy_px, k.cx_px, k.cy_px, self.noise, self._rng
+                depth, k.fx_px, k.fy_px, k.cx_px, k.cy_px, self._noise, self._rng
             )
             out.append(RGBDView(cam, rgb, noisy, mask, var))
         return tuple(out)
@@ -680,7 +728,7 @@ class PybulletPandaBackend:
     ) -> ExecutionResult:
         times: dict[str, float] = {}
         wp = hand_waypoints(grasp, gripper, protocol)
-        force = self.finger_force_n if self.finger_force_n is not None else gripper.max_force_n
+        force = self.grip_force_n if self.grip_force_n is not None else gripper.max_force_n
         start_q = self._arm_q()
 
         def fail(reason: str, stable: bool = False) -> ExecutionResult:
@@ -690,7 +738,7 @@ class PybulletPandaBackend:
         # costs no simulated time; if the open hand would intersect the object there, start
         # higher (straight above the pre-grasp) and come down, so nothing is swept through it.
         q_pre, e_pos, e_rot = self._ik(wp.pregrasp, HOME_Q)
-        if e_pos > self.ik_position_tol_m or e_rot > self.ik_rotation_tol_rad:
+        if e_pos > self.ik_tolerance_m or e_rot > self.ik_tolerance_rad:
             self._set_arm(start_q)
             return fail(
                 f"unreachable: pre-grasp missed by {e_pos * 1000:.1f} mm / "
@@ -704,13 +752,13 @@ class PybulletPandaBackend:
                 T_above[2, 3] += 0.03
                 q_above, e_pos, e_rot = self._ik(T_above, q_pre)
                 self._set_arm(q_above, fingers_m=FINGER_MAX_M)
-                if e_pos <= self.ik_position_tol_m and not self._touching():
+                if e_pos <= self.ik_tolerance_m and not self._touching():
                     break
             else:
                 self._set_arm(start_q)
                 return fail("unreachable: no collision-free pose above the pre-grasp")
             descend, why = self._ik_path(
-                interpolate_poses(T_above, wp.pregrasp, self.waypoint_step_m), q_above, "descent"
+                interpolate_poses(T_above, wp.pregrasp, self.path_step_m), q_above, "descent"
             )
             if why:
                 self._set_arm(start_q)
@@ -718,12 +766,12 @@ class PybulletPandaBackend:
             self._set_arm(q_above, fingers_m=FINGER_MAX_M)
             q_pre = q_above
         approach, why = self._ik_path(
-            interpolate_poses(wp.pregrasp, wp.grasp, self.waypoint_step_m),
+            interpolate_poses(wp.pregrasp, wp.grasp, self.path_step_m),
             descend[-1] if descend else q_pre,
             "approach",
         )
         lift, why_lift = self._ik_path(
-            interpolate_poses(wp.grasp, wp.lifted, self.waypoint_step_m),
+            interpolate_poses(wp.grasp, wp.lifted, self.path_step_m),
             approach[-1] if approach else q_pre,
             "lift",
         )
@@ -732,10 +780,12 @@ class PybulletPandaBackend:
             return fail(why or why_lift)
         self._hold_arm(q_pre)
         self._command_fingers(FINGER_MAX_M, force_n=force, max_speed_m_s=0.2)
-        times["transit"] = 0.0
-
-        dt_wp = self.waypoint_step_m / protocol.approach_speed_m_s
-        t, why = self._track(descend + approach, dt_wp)
+        dt_wp = self.path_step_m / protocol.approach_speed_m_s
+        t, why = self._track(descend, dt_wp)
+        times["pregrasp"] = t
+        if why:
+            return fail(why)
+        t, why = self._track(approach, dt_wp)
         times["approach"] = t
         if why:
             return fail(why)
@@ -752,7 +802,7 @@ class PybulletPandaBackend:
         contacts_world = self._finger_contacts_world()
         contacts_obj = transform_points(invert(self.object_pose()), contacts_world)
 
-        t, why = self._track(lift, self.waypoint_step_m / protocol.lift_speed_m_s)
+        t, why = self._track(lift, self.path_step_m / protocol.lift_speed_m_s)
         times["lift"] = t
         if why:
             return fail(why)
