@@ -1,0 +1,734 @@
+"""MuJoCo backend: a Franka Panda (pybullet_data's URDF compiled with MjSpec), table, tray, object.
+
+Registered as ``sim: {name: mujoco}``. Importing this module does not import MuJoCo: the engine
+is loaded when a backend is constructed, after :func:`headless_gl` chose EGL.
+
+How a trial runs (see ``docs/simulators-mujoco.md`` for the settings and measurements):
+
+* ``reset`` builds the model, places the object, parks the arm where none of the rig cameras
+  sees it in front of the tray, and lets the object settle for ``settle_time_s``.
+* ``render`` moves one world camera to each requested pose and renders colour, depth and
+  segmentation; depth goes through :func:`taskgrasp_core.sensor.apply_depth_noise`.
+* ``execute`` follows :func:`hand_waypoints`: a joint-space move to a pose above the pre-grasp,
+  a straight descent to the pre-grasp, the straight approach, a force-limited close, the
+  straight lift and the hold, every target tracked by position actuators from damped
+  least-squares IK. The verdict is :func:`stability_verdict`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+from taskgrasp_plugins.simulators.common import (
+    ARM_JOINTS,
+    ARM_LOWER,
+    ARM_UPPER,
+    FINGER_JOINTS,
+    FINGER_MAX_M,
+    HAND_LINK,
+    HOME_Q,
+    hand_waypoints,
+    headless_gl,
+    interpolate_poses,
+    stability_verdict,
+)
+from taskgrasp_plugins.simulators.mujoco_scene import (
+    FINGER_BODIES,
+    OBJECT_BODY,
+    RENDER_CAMERA,
+    PhysicsSettings,
+    build_spec,
+    compile_spec,
+)
+
+from taskgrasp_core.errors import ConfigError, InputError, SimulationError, UnreachableError
+from taskgrasp_core.geometry import (
+    invert,
+    make_pose,
+    quat_wxyz_from_matrix,
+    transform_points,
+)
+from taskgrasp_core.hookspecs import hookimpl
+from taskgrasp_core.sensor import DepthNoiseModel, apply_depth_noise
+from taskgrasp_core.types import (
+    CameraSpec,
+    ExecutionProtocol,
+    ExecutionResult,
+    Grasp,
+    GripperSpec,
+    Keypoints3D,
+    RGBDView,
+    SceneLayout,
+    SceneSpec,
+    SceneState,
+)
+
+Float = NDArray[np.float64]
+
+# Arm folded back over the base, hand high and behind it: measured to leave the tray and the
+# space 25 cm above it free of robot pixels in all four rig views (tests check this).
+PARK_Q: tuple[float, ...] = (0.0, -1.3, 0.0, -2.9, 0.0, 1.75, 0.785)
+# Cube that the MuJoCo convention flips: MuJoCo cameras look along -z with +y up.
+_CV_TO_MJ = np.diag([1.0, -1.0, -1.0])
+
+
+class _UnreachableError(Exception):
+    """Internal: IK failed for a waypoint; becomes ``failed=True, reason='unreachable: ...'``."""
+
+
+class _DivergedError(Exception):
+    """Internal: the physics state became non-finite or MuJoCo flagged a bad state."""
+
+
+def _rotvec(R: Float) -> Float:
+    """Axis-angle vector of a rotation matrix (rad)."""
+    return np.asarray(Rotation.from_matrix(R).as_rotvec(), dtype=np.float64)
+
+
+class MujocoPandaBackend:
+    """The :class:`~taskgrasp_core.protocols.SimulatorBackend` on MuJoCo.
+
+    Every keyword is a key of ``conf/sim/mujoco.yaml``; ``docs/simulators-mujoco.md`` gives each
+    one's unit and why it has its default.
+    """
+
+    name = "mujoco"
+
+    def __init__(
+        self,
+        *,
+        timestep_s: float = 0.002,
+        solver_iterations: int = 50,
+        ls_iterations: int = 20,
+        cone: str = "elliptic",
+        impratio: float = 10.0,
+        noslip_iterations: int = 0,
+        finger_friction: float = 1.0,
+        torsional_friction_m: float = 0.005,
+        rolling_friction_m: float = 0.0001,
+        finger_condim: int = 4,
+        object_condim: int = 4,
+        table_friction: float = 0.8,
+        arm_kp: Sequence[float] = (4500.0, 4500.0, 3500.0, 3500.0, 2000.0, 2000.0, 2000.0),
+        arm_kv: Sequence[float] = (450.0, 450.0, 350.0, 350.0, 200.0, 200.0, 200.0),
+        finger_kp_n_m: float = 5000.0,
+        finger_kv_n_s_m: float = 100.0,
+        grip_force_n: float | None = None,
+        settle_time_s: float = 1.0,
+        park_q: Sequence[float] = PARK_Q,
+        max_reach_m: float = 0.85,
+        max_penetration_m: float = 0.005,
+        ik_tolerance_m: float = 0.005,
+        ik_tolerance_deg: float = 3.0,
+        ik_restarts: int = 8,
+        ik_damping: float = 0.05,
+        path_step_m: float = 0.003,
+        transit_speed_rad_s: float = 1.0,
+        transit_clearance_m: float = 0.08,
+        settle_tolerance_rad: float = 0.01,
+        require_both_fingers: bool = False,
+        render_max_width_px: int = 1280,
+        render_max_height_px: int = 720,
+        znear_m: float = 0.01,
+        zfar_m: float = 5.0,
+        depth_noise: Mapping[str, Any] | None = None,
+    ) -> None:
+        if cone not in ("elliptic", "pyramidal"):
+            raise ConfigError(f"sim.cone: expected 'elliptic' or 'pyramidal', got {cone!r}")
+        for key, value in (("sim.arm_kp", arm_kp), ("sim.arm_kv", arm_kv), ("sim.park_q", park_q)):
+            if len(value) != 7:
+                raise ConfigError(f"{key}: expected 7 values (one per arm joint), got {value}")
+        if not timestep_s > 0:
+            raise ConfigError(f"sim.timestep_s: must be positive, got {timestep_s}")
+        if grip_force_n is not None and not grip_force_n > 0:
+            raise ConfigError(f"sim.grip_force_n: must be positive or null, got {grip_force_n}")
+        try:
+            self._noise = DepthNoiseModel(**dict(depth_noise or {}))
+        except TypeError as err:
+            raise ConfigError(
+                f"sim.depth_noise: {err}; valid keys are those of DepthNoiseModel"
+            ) from err
+        self._settings = PhysicsSettings(
+            timestep_s=float(timestep_s),
+            solver_iterations=int(solver_iterations),
+            ls_iterations=int(ls_iterations),
+            cone=cone,
+            impratio=float(impratio),
+            noslip_iterations=int(noslip_iterations),
+            finger_friction=float(finger_friction),
+            torsional_friction_m=float(torsional_friction_m),
+            rolling_friction_m=float(rolling_friction_m),
+            finger_condim=int(finger_condim),
+            object_condim=int(object_condim),
+            table_friction=float(table_friction),
+            arm_kp=tuple(float(v) for v in arm_kp),
+            arm_kv=tuple(float(v) for v in arm_kv),
+            finger_kp_n_m=float(finger_kp_n_m),
+            finger_kv_n_s_m=float(finger_kv_n_s_m),
+            default_grip_force_n=70.0 if grip_force_n is None else float(grip_force_n),
+            render_max_width_px=int(render_max_width_px),
+            render_max_height_px=int(render_max_height_px),
+            znear_m=float(znear_m),
+            zfar_m=float(zfar_m),
+        )
+        self._grip_force_n = grip_force_n
+        self._settle_time_s = float(settle_time_s)
+        self._park_q = np.asarray(park_q, dtype=np.float64)
+        self._max_reach_m = float(max_reach_m)
+        self._max_penetration_m = float(max_penetration_m)
+        self._ik_tol_m = float(ik_tolerance_m)
+        self._ik_tol_rad = math.radians(ik_tolerance_deg)
+        self._ik_restarts = int(ik_restarts)
+        self._ik_damping = float(ik_damping)
+        self._path_step_m = float(path_step_m)
+        self._transit_speed = float(transit_speed_rad_s)
+        self._transit_clearance_m = float(transit_clearance_m)
+        self._settle_tol_rad = float(settle_tolerance_rad)
+        self._require_both = bool(require_both_fingers)
+
+        headless_gl()
+        import mujoco
+
+        self._mj = mujoco
+        self._model: Any = None
+        self._data: Any = None
+        self._scratch: Any = None
+        self._kin: tuple[Any, Any] | None = None
+        self._renderers: dict[tuple[int, int], Any] = {}
+        self._scene: SceneSpec | None = None
+        self._rng = np.random.default_rng(0)
+        self._rest_com_z_m = 0.0
+
+    # ----------------------------------------------------------------------------------------
+    # Scene
+    # ----------------------------------------------------------------------------------------
+
+    def reset(self, scene: SceneSpec, seed: int) -> SceneState:
+        """Build the trial's model, check the object pose, park the arm and settle."""
+        self._check_pose(scene)
+        self._free_model()
+        mj = self._mj
+        spec = build_spec(mj, self._settings, scene.layout, scene.object, scene.T_world_obj)
+        self._model = compile_spec(spec)
+        self._data = mj.MjData(self._model)
+        self._scratch = mj.MjData(self._model)
+        self._scene = scene
+        self._rng = np.random.default_rng(seed)
+        self._index(self._model)
+
+        d = self._data
+        d.qpos[self._arm_qadr] = self._park_q
+        d.qpos[self._finger_qadr] = FINGER_MAX_M
+        d.ctrl[self._arm_act] = self._park_q
+        d.ctrl[self._finger_act] = 2 * FINGER_MAX_M
+        mj.mj_forward(self._model, d)
+        try:
+            self._step(int(round(self._settle_time_s / self._model.opt.timestep)))
+        except _DivergedError as err:
+            raise SimulationError(f"the scene diverged while settling: {err}") from err
+        self._rest_com_z_m = float(d.xipos[self._obj_body][2])
+        return SceneState(T_world_obj=self.object_pose(), support_z_m=scene.layout.support_z_m)
+
+    def _check_pose(self, scene: SceneSpec) -> None:
+        """Reject object poses outside the arm's reach or sunk into the table or tray."""
+        obj, T = scene.object, scene.T_world_obj
+        com_world = transform_points(T, obj.com_obj[None])[0]
+        r_m = float(np.hypot(com_world[0], com_world[1]))
+        if r_m > self._max_reach_m:
+            raise UnreachableError(
+                f"object centre of mass is {r_m:.3f} m from the Panda's base axis; the backend "
+                f"accepts at most sim.max_reach_m = {self._max_reach_m:.3f} m"
+            )
+        hull_world = transform_points(T, np.vstack(obj.collision_hulls))
+        lowest = hull_world[np.argmin(hull_world[:, 2])]
+        floor_z = self._surface_below(scene.layout, lowest[0], lowest[1])
+        depth_m = floor_z - float(lowest[2])
+        if depth_m > self._max_penetration_m:
+            raise UnreachableError(
+                f"object's lowest collision vertex is {depth_m * 1000:.1f} mm below the surface "
+                f"under it (z = {floor_z:.3f} m); at most sim.max_penetration_m = "
+                f"{self._max_penetration_m * 1000:.1f} mm is accepted"
+            )
+
+    @staticmethod
+    def _surface_below(layout: SceneLayout, x_m: float, y_m: float) -> float:
+        """Height of the support under (x, y): the tray floor inside the tray, else the table."""
+        cx, cy = layout.tray_center_xy_m
+        lx, ly = layout.tray_size_m
+        if abs(x_m - cx) <= lx / 2 and abs(y_m - cy) <= ly / 2:
+            return layout.support_z_m
+        return layout.table_top_z_m
+
+    def _index(self, model: Any) -> None:
+        """Look up the addresses the backend uses, once per compiled model."""
+        mj = self._mj
+        jid = [model.joint(n).id for n in ARM_JOINTS]
+        self._arm_qadr = np.array([model.jnt_qposadr[j] for j in jid])
+        self._arm_dadr = np.array([model.jnt_dofadr[j] for j in jid])
+        self._finger_qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in FINGER_JOINTS])
+        self._arm_act = np.array([model.actuator(f"act_{n}").id for n in ARM_JOINTS])
+        self._finger_act = model.actuator("act_fingers").id
+        self._hand_body = model.body(HAND_LINK).id
+        self._has_object = mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, OBJECT_BODY) >= 0
+        if not self._has_object:
+            return
+        self._obj_body = model.body(OBJECT_BODY).id
+        geoms = np.flatnonzero(model.geom_bodyid == self._obj_body)
+        self._obj_geoms = set(geoms.tolist())
+        self._obj_visual_geoms = np.array(
+            [g for g in geoms if model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0]
+        )
+        self._finger_geoms = [
+            set(np.flatnonzero(model.geom_bodyid == model.body(b).id).tolist())
+            for b in FINGER_BODIES
+        ]
+        self._robot_bodies = set(range(model.body("panda_link0").id, self._obj_body)) - {0}
+        self._cam = model.camera(RENDER_CAMERA).id
+        self._warn0 = self._warning_counts()
+
+    def _require_scene(self) -> None:
+        if self._model is None or self._scene is None:
+            raise SimulationError("the MuJoCo backend has no scene yet: call reset() first")
+
+    # ----------------------------------------------------------------------------------------
+    # Rendering
+    # ----------------------------------------------------------------------------------------
+
+    def render(self, cameras: Sequence[CameraSpec]) -> tuple[RGBDView, ...]:
+        """RGB, noisy depth and object mask per camera, at the camera's exact intrinsics."""
+        self._require_scene()
+        mj, m, d = self._mj, self._model, self._data
+        option = mj.MjvOption()
+        option.geomgroup[:] = [1, 1, 1, 0, 0, 0]
+        views = []
+        for cam in cameras:
+            intr = cam.intrinsics
+            w, h = intr.width_px, intr.height_px
+            self._check_intrinsics(cam)
+            renderer = self._renderer(w, h)
+            self._place_camera(cam)
+
+            renderer.update_scene(d, camera=self._cam, scene_option=option)
+            rgb = np.array(renderer.render(), dtype=np.uint8)
+            renderer.enable_depth_rendering()
+            renderer.update_scene(d, camera=self._cam, scene_option=option)
+            depth = np.array(renderer.render(), dtype=np.float64)
+            renderer.disable_depth_rendering()
+            renderer.enable_segmentation_rendering()
+            renderer.update_scene(d, camera=self._cam, scene_option=option)
+            seg = np.array(renderer.render())
+            renderer.disable_segmentation_rendering()
+
+            far_m = m.vis.map.zfar * m.stat.extent
+            depth = np.where(depth >= 0.999 * far_m, 0.0, depth)
+            mask = (seg[..., 1] == int(mj.mjtObj.mjOBJ_GEOM)) & np.isin(
+                seg[..., 0], self._obj_visual_geoms
+            )
+            depth_m, var_m2 = apply_depth_noise(
+                depth, intr.fx_px, intr.fy_px, intr.cx_px, intr.cy_px, self._noise, self._rng
+            )
+            views.append(RGBDView(cam, rgb, depth_m, mask, var_m2))
+        return tuple(views)
+
+    def segmentation(self, camera: CameraSpec) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """(geom id, body id) per pixel, -1 on background: for occlusion checks and debugging."""
+        self._require_scene()
+        mj, m, d = self._mj, self._model, self._data
+        option = mj.MjvOption()
+        option.geomgroup[:] = [1, 1, 1, 0, 0, 0]
+        intr = camera.intrinsics
+        renderer = self._renderer(intr.width_px, intr.height_px)
+        self._place_camera(camera)
+        renderer.enable_segmentation_rendering()
+        renderer.update_scene(d, camera=self._cam, scene_option=option)
+        seg = np.array(renderer.render())
+        renderer.disable_segmentation_rendering()
+        is_geom = seg[..., 1] == int(mj.mjtObj.mjOBJ_GEOM)
+        geom = np.where(is_geom, seg[..., 0], -1).astype(np.int64)
+        body = np.where(geom >= 0, m.geom_bodyid[np.maximum(geom, 0)], -1).astype(np.int64)
+        return geom, body
+
+    def robot_body_ids(self) -> frozenset[int]:
+        """Body ids of the Panda in the current model (for :meth:`segmentation`)."""
+        self._require_scene()
+        return frozenset(self._robot_bodies)
+
+    def _place_camera(self, cam: CameraSpec) -> None:
+        """Put the world render camera at ``T_world_cam`` with the camera's vertical FOV.
+
+        The renderer reads the camera pose from ``data.cam_xpos/cam_xmat`` (computed from the
+        model at the next kinematics pass), so both are written; physics is not touched.
+        """
+        m, d, c = self._model, self._data, self._cam
+        R_mj = cam.T_world_cam[:3, :3] @ _CV_TO_MJ
+        m.cam_pos[c] = cam.T_world_cam[:3, 3]
+        m.cam_quat[c] = quat_wxyz_from_matrix(R_mj)
+        m.cam_fovy[c] = math.degrees(cam.intrinsics.vfov_rad)
+        d.cam_xpos[c] = cam.T_world_cam[:3, 3]
+        d.cam_xmat[c] = R_mj.reshape(-1)
+
+    @staticmethod
+    def _check_intrinsics(cam: CameraSpec) -> None:
+        """MuJoCo renders square pixels with the principal point at the image centre only."""
+        i = cam.intrinsics
+        if (
+            abs(i.fx_px - i.fy_px) > 1e-6 * i.fx_px
+            or abs(i.cx_px - (i.width_px - 1) / 2) > 0.5
+            or abs(i.cy_px - (i.height_px - 1) / 2) > 0.5
+        ):
+            raise InputError(
+                f"camera {cam.name}: the MuJoCo backend renders square pixels with the principal "
+                f"point at the image centre; got fx={i.fx_px}, fy={i.fy_px}, cx={i.cx_px}, "
+                f"cy={i.cy_px} for {i.width_px}x{i.height_px}"
+            )
+
+    def _renderer(self, width_px: int, height_px: int) -> Any:
+        s = self._settings
+        if width_px > s.render_max_width_px or height_px > s.render_max_height_px:
+            raise InputError(
+                f"requested a {width_px}x{height_px} render; the off-screen buffer is "
+                f"{s.render_max_width_px}x{s.render_max_height_px} (sim.render_max_width_px, "
+                "sim.render_max_height_px)"
+            )
+        key = (width_px, height_px)
+        if key not in self._renderers:
+            self._renderers[key] = self._mj.Renderer(self._model, height_px, width_px)
+        return self._renderers[key]
+
+    # ----------------------------------------------------------------------------------------
+    # Ground truth and kinematics
+    # ----------------------------------------------------------------------------------------
+
+    def object_pose(self) -> Float:
+        """Current ``T_world_obj`` (the body frame is the object's mesh frame)."""
+        self._require_scene()
+        d, b = self._data, self._obj_body
+        return make_pose(d.xmat[b].reshape(3, 3), d.xpos[b])
+
+    def keypoints_world(self) -> Keypoints3D:
+        """The object's keypoints at its current pose, confidence 1."""
+        self._require_scene()
+        assert self._scene is not None
+        obj = self._scene.object
+        return Keypoints3D(
+            names=tuple(obj.keypoint_names),
+            positions_world=transform_points(self.object_pose(), obj.keypoints_obj),
+            links=tuple(tuple(link) for link in obj.keypoint_links),  # type: ignore[misc]
+            confidence=np.ones(len(obj.keypoint_names)),
+        )
+
+    def hand_pose(self, joint_positions: Sequence[float]) -> Float:
+        """``T_world_hand`` for 7 arm joint angles (rad), on a scratch state."""
+        q = np.asarray(joint_positions, dtype=np.float64)
+        if q.shape != (7,) or not np.all(np.isfinite(q)):
+            raise InputError(f"hand_pose: expected 7 finite joint angles, got {q.tolist()}")
+        model, data = self._kinematics()
+        data.qpos[self._kin_qadr] = q
+        self._mj.mj_kinematics(model, data)
+        b = self._kin_hand
+        return make_pose(data.xmat[b].reshape(3, 3), data.xpos[b])
+
+    def _kinematics(self) -> tuple[Any, Any]:
+        """Model and scratch data for FK: the trial's model, or a robot-only one before reset."""
+        if self._model is not None:
+            self._kin_qadr, self._kin_hand = self._arm_qadr, self._hand_body
+            return self._model, self._scratch
+        if self._kin is None:
+            spec = build_spec(self._mj, self._settings, SceneLayout(), None, None)
+            model = compile_spec(spec)
+            self._kin = (model, self._mj.MjData(model))
+        model, data = self._kin
+        self._kin_qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in ARM_JOINTS])
+        self._kin_hand = model.body(HAND_LINK).id
+        return model, data
+
+    def _fk(self, q: Float) -> Float:
+        s = self._scratch
+        s.qpos[self._arm_qadr] = q
+        self._mj.mj_kinematics(self._model, s)
+        b = self._hand_body
+        return make_pose(s.xmat[b].reshape(3, 3), s.xpos[b])
+
+    def _ik_once(self, T_target: Float, q0: Float, iters: int) -> tuple[Float, float, float]:
+        """Damped least squares on the panda_hand frame from ``q0``, clipped to joint limits.
+
+        Returns the solution and its position (m) and orientation (rad) errors.
+        """
+        mj, m, s = self._mj, self._model, self._scratch
+        lo, hi = np.asarray(ARM_LOWER), np.asarray(ARM_UPPER)
+        q = np.clip(q0, lo, hi)
+        jacp = np.zeros((3, m.nv))
+        jacr = np.zeros((3, m.nv))
+        lam2 = self._ik_damping**2
+        err_p = err_r = float("inf")
+        for _ in range(iters):
+            s.qpos[self._arm_qadr] = q
+            mj.mj_kinematics(m, s)
+            mj.mj_comPos(m, s)
+            b = self._hand_body
+            R = s.xmat[b].reshape(3, 3)
+            e = np.concatenate([T_target[:3, 3] - s.xpos[b], _rotvec(T_target[:3, :3] @ R.T)])
+            err_p, err_r = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+            if err_p < 0.2 * self._ik_tol_m and err_r < 0.2 * self._ik_tol_rad:
+                break
+            mj.mj_jacBody(m, s, jacp, jacr, b)
+            J = np.vstack([jacp[:, self._arm_dadr], jacr[:, self._arm_dadr]])
+            dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), e)
+            step = np.max(np.abs(dq))
+            if step > 0.3:
+                dq *= 0.3 / step
+            q = np.clip(q + dq, lo, hi)
+        return q, err_p, err_r
+
+    def _ik(self, T_target: Float, q_seed: Float, iters: int = 150) -> Float:
+        """IK with restarts: the seed first, then home, park and random configurations."""
+        rng = np.random.default_rng(12345)
+        seeds = [q_seed, np.asarray(HOME_Q), self._park_q]
+        lo, hi = np.asarray(ARM_LOWER), np.asarray(ARM_UPPER)
+        seeds += [rng.uniform(lo, hi) for _ in range(max(0, self._ik_restarts - 3))]
+        best: tuple[float, Float, float, float] | None = None
+        for q0 in seeds:
+            q, ep, er = self._ik_once(T_target, np.asarray(q0, dtype=np.float64), iters)
+            if ep < self._ik_tol_m and er < self._ik_tol_rad:
+                return q
+            score = ep / self._ik_tol_m + er / self._ik_tol_rad
+            if best is None or score < best[0]:
+                best = (score, q, ep, er)
+        assert best is not None
+        raise _UnreachableError(
+            f"IK misses the hand pose at {np.round(T_target[:3, 3], 3).tolist()} by "
+            f"{best[2] * 1000:.1f} mm / {math.degrees(best[3]):.1f} deg after {len(seeds)} "
+            f"starts (tolerance {self._ik_tol_m * 1000:.0f} mm / "
+            f"{math.degrees(self._ik_tol_rad):.0f} deg)"
+        )
+
+    # ----------------------------------------------------------------------------------------
+    # Execution
+    # ----------------------------------------------------------------------------------------
+
+    def execute(
+        self, grasp: Grasp, gripper: GripperSpec, protocol: ExecutionProtocol
+    ) -> ExecutionResult:
+        """Run the protocol; unreachable poses and divergence end as ``failed`` results."""
+        self._require_scene()
+        phases: dict[str, float] = {}
+        try:
+            return self._execute(grasp, gripper, protocol, phases)
+        except _UnreachableError as err:
+            return ExecutionResult(
+                stable=False,
+                final_height_m=self._raise_m(),
+                failed=True,
+                reason=f"unreachable: {err}",
+                phase_times_s=phases,
+            )
+        except (_DivergedError, self._mj.FatalError) as err:
+            return ExecutionResult(
+                stable=False,
+                final_height_m=0.0,
+                failed=True,
+                reason=f"diverged: {err}",
+                phase_times_s=phases,
+            )
+
+    def _execute(
+        self,
+        grasp: Grasp,
+        gripper: GripperSpec,
+        protocol: ExecutionProtocol,
+        phases: dict[str, float],
+    ) -> ExecutionResult:
+        m, d = self._model, self._data
+        wp = hand_waypoints(grasp, gripper, protocol)
+        force_n = self._grip_force_n if self._grip_force_n is not None else gripper.max_force_n
+        m.actuator_forcerange[self._finger_act] = (-force_n, force_n)
+        open_w = float(np.clip(gripper.max_width_m, 0.0, 2 * FINGER_MAX_M))
+
+        # Solve the whole chain before moving, so an unreachable grasp costs no simulation.
+        q_now = d.qpos[self._arm_qadr].copy()
+        T_via = wp.pregrasp.copy()
+        T_via[:3, 3] = (wp.pregrasp[:3, 3][0], wp.pregrasp[:3, 3][1], self._via_height(wp))
+        q_via = self._ik(T_via, q_now)
+        q_pre = self._ik(wp.pregrasp, q_via)
+        q_grasp = self._ik(wp.grasp, q_pre)
+        self._ik(wp.lifted, q_grasp)
+
+        t0 = d.time
+        d.ctrl[self._finger_act] = open_w
+        self._move_joints(q_via)
+        self._move_line(T_via, wp.pregrasp, q_via, protocol.approach_speed_m_s)
+        phases["pregrasp"] = d.time - t0
+
+        t0 = d.time
+        q = self._move_line(wp.pregrasp, wp.grasp, q_pre, protocol.approach_speed_m_s)
+        phases["approach"] = d.time - t0
+
+        t0 = d.time
+        self._close(open_w, protocol.close_time_s)
+        phases["close"] = d.time - t0
+        contacts_obj, _ = self._finger_contacts()
+
+        t0 = d.time
+        self._move_line(wp.grasp, wp.lifted, q, protocol.lift_speed_m_s)
+        phases["lift"] = d.time - t0
+
+        t0 = d.time
+        self._step(int(round(protocol.hold_time_s / m.opt.timestep)))
+        phases["hold"] = d.time - t0
+
+        _, touching = self._finger_contacts()
+        touch = all(touching) if self._require_both else any(touching)
+        raise_m = self._raise_m()
+        stable, reason = stability_verdict(raise_m, touch, protocol)
+        return ExecutionResult(
+            stable=stable,
+            final_height_m=raise_m,
+            reason=reason,
+            finger_contacts_obj=contacts_obj,
+            phase_times_s=phases,
+        )
+
+    def _via_height(self, wp: Any) -> float:
+        """Hand height for the transit: above the pre-grasp and clear of the object's top.
+
+        The fingertips hang up to 0.112 m below the hand (pointing down), so the hand goes
+        that much plus ``transit_clearance_m`` above the object's highest point.
+        """
+        assert self._scene is not None
+        hull = transform_points(self.object_pose(), np.vstack(self._scene.object.collision_hulls))
+        top_z = float(hull[:, 2].max())
+        return max(float(wp.pregrasp[2, 3]), top_z + 0.112 + self._transit_clearance_m)
+
+    def _raise_m(self) -> float:
+        return float(self._data.xipos[self._obj_body][2]) - self._rest_com_z_m
+
+    def _move_joints(self, q_target: Float) -> None:
+        """Joint-space transit at ``transit_speed_rad_s`` (fastest joint), then settle."""
+        d = self._data
+        q_start = d.ctrl[self._arm_act].copy()
+        duration = float(np.max(np.abs(q_target - q_start))) / self._transit_speed
+        n = max(1, int(math.ceil(duration / self._model.opt.timestep / 10)))
+        for i in range(1, n + 1):
+            d.ctrl[self._arm_act] = q_start + (q_target - q_start) * (i / n)
+            self._step(10)
+        self._settle(q_target)
+
+    def _move_line(self, T_from: Float, T_to: Float, q_seed: Float, speed_m_s: float) -> Float:
+        """Straight hand line, a few mm per IK target, each tracked for step/speed seconds."""
+        d, dt = self._data, self._model.opt.timestep
+        q = q_seed.copy()
+        poses = interpolate_poses(T_from, T_to, self._path_step_m)
+        seg_m = float(np.linalg.norm(T_to[:3, 3] - T_from[:3, 3])) / max(1, len(poses))
+        n_steps = max(1, int(round(seg_m / max(speed_m_s, 1e-6) / dt)))
+        for T in poses:
+            q, ep, er = self._ik_once(T, q, 50)
+            if ep > self._ik_tol_m or er > self._ik_tol_rad:
+                q = self._ik(T, q)
+            d.ctrl[self._arm_act] = q
+            self._step(n_steps)
+        self._settle(q)
+        return q
+
+    def _settle(self, q_target: Float, max_time_s: float = 0.5) -> None:
+        """Step until the arm is within ``settle_tolerance_rad`` of the target (or time out)."""
+        d, dt = self._data, self._model.opt.timestep
+        for _ in range(int(max_time_s / dt / 10)):
+            if np.max(np.abs(d.qpos[self._arm_qadr] - q_target)) < self._settle_tol_rad:
+                return
+            self._step(10)
+
+    def _close(self, open_w: float, close_time_s: float) -> None:
+        """Ramp the width target to zero over 60 % of the close time, then hold at the limit.
+
+        The ramp keeps the pads from hitting the object at full actuator force (an impulse
+        that knocks light objects away); once the target is far inside the object the
+        actuator saturates at the grip force.
+        """
+        d, dt = self._data, self._model.opt.timestep
+        n = max(1, int(round(close_time_s / dt)))
+        n_ramp = max(1, int(0.6 * n))
+        for i in range(1, n_ramp + 1):
+            d.ctrl[self._finger_act] = open_w * (1.0 - i / n_ramp)
+            self._step(1)
+        d.ctrl[self._finger_act] = 0.0
+        self._step(n - n_ramp)
+
+    def _finger_contacts(self) -> tuple[Float, tuple[bool, bool]]:
+        """Finger-object contact points in the object frame, and which fingers touch."""
+        d = self._data
+        n = d.ncon
+        g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
+        pts = []
+        touching = [False, False]
+        for k in range(n):
+            a, b = int(g1[k]), int(g2[k])
+            for f, fingers in enumerate(self._finger_geoms):
+                if (a in fingers and b in self._obj_geoms) or (
+                    b in fingers and a in self._obj_geoms
+                ):
+                    touching[f] = True
+                    pts.append(np.array(d.contact.pos[k]))
+        T_obj_world = invert(self.object_pose())
+        out = transform_points(T_obj_world, np.array(pts)) if pts else np.zeros((0, 3))
+        return out, (touching[0], touching[1])
+
+    def _warning_counts(self) -> tuple[int, ...]:
+        w = self._mj.mjtWarning
+        kinds = (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC)
+        return tuple(int(self._data.warning[int(k)].number) for k in kinds)
+
+    def _step(self, n: int) -> None:
+        """Advance ``n`` steps; raise :class:`_DivergedError` on a non-finite or flagged state.
+
+        MuJoCo resets the state itself when it meets NaN (and counts a warning), so the
+        warning counters are checked as well as the state.
+        """
+        if n <= 0:
+            return
+        m, d = self._model, self._data
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            raise _DivergedError(f"non-finite state at t = {d.time:.3f} s")
+        self._mj.mj_step(m, d, nstep=n)
+        counts = self._warning_counts()
+        if counts != self._warn0:
+            self._warn0 = counts
+            raise _DivergedError(
+                f"MuJoCo flagged a bad state (qpos/qvel/qacc warnings {counts}) at t = "
+                f"{d.time:.3f} s"
+            )
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            raise _DivergedError(f"non-finite state at t = {d.time:.3f} s")
+        if np.max(np.abs(d.qvel)) > 1e3:
+            raise _DivergedError(
+                f"velocity {np.max(np.abs(d.qvel)):.0f} exceeds 1000 at t = {d.time:.3f} s"
+            )
+
+    # ----------------------------------------------------------------------------------------
+    # Lifetime
+    # ----------------------------------------------------------------------------------------
+
+    def _free_model(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
+        self._model = self._data = self._scratch = None
+
+    def close(self) -> None:
+        """Free the renderers (their GL contexts) and the model."""
+        self._free_model()
+        self._kin = None
+        self._scene = None
+
+
+@hookimpl
+def taskgrasp_register_simulators() -> dict[str, type[MujocoPandaBackend]]:
+    """Register the MuJoCo Panda backend under ``sim: {name: mujoco}``."""
+    return {"mujoco": MujocoPandaBackend}
+
+
+__all__ = ["PARK_Q", "MujocoPandaBackend", "taskgrasp_register_simulators"]

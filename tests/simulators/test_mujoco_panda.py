@@ -1,0 +1,325 @@
+"""MuJoCo Panda backend: kinematics, scene, rendering geometry, ground truth and execution.
+
+Everything runs on a synthetic 3 x 12 x 4 cm box made here; the whole file takes well under a
+minute on two CPU cores.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+from taskgrasp_plugins.simulators.common import HOME_Q, panda_urdf_path
+from taskgrasp_plugins.simulators.mujoco_panda import (
+    PARK_Q,
+    MujocoPandaBackend,
+    taskgrasp_register_simulators,
+)
+
+from taskgrasp_core.cameras import CameraRig
+from taskgrasp_core.errors import UnreachableError
+from taskgrasp_core.geometry import (
+    invert,
+    make_pose,
+    matrix_from_quat_xyzw,
+    rot_z,
+    rotation_angle_rad,
+    transform_points,
+)
+from taskgrasp_core.protocols import SimulatorBackend
+from taskgrasp_core.types import (
+    CameraSpec,
+    ExecutionProtocol,
+    Grasp,
+    ObjectModel,
+    SceneLayout,
+    SceneSpec,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+SIZE_M = np.array([0.03, 0.12, 0.04])
+HALF_M = SIZE_M / 2
+LAYOUT = SceneLayout()
+YAW_RAD = 0.3
+CENTER_XY_M = (0.5, 0.02)
+
+
+def box_object(mass_kg: float = 0.15, friction: float = 0.8) -> ObjectModel:
+    """A box with its frame at the centre: one hull (its corners), one part, two end keypoints."""
+    hx, hy, hz = HALF_M
+    V = np.array(
+        [[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+    )
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    F = np.array([tri for a, b, c, d in quads for tri in ((a, b, c), (a, c, d))])
+    sx, sy, sz = SIZE_M
+    inertia = mass_kg / 12 * np.diag([sy**2 + sz**2, sx**2 + sz**2, sx**2 + sy**2])
+    return ObjectModel(
+        class_name="box",
+        instance="test",
+        vertices_obj=V,
+        faces=F,
+        part_names=("body",),
+        face_parts=np.zeros(len(F), dtype=np.int64),
+        keypoint_names=("end_a", "end_b"),
+        keypoints_obj=np.array([[0.0, -hy, 0.0], [0.0, hy, 0.0]]),
+        keypoint_links=((0, 1),),
+        collision_hulls=(V.copy(),),
+        hull_friction=np.array([friction]),
+        mass_kg=mass_kg,
+        com_obj=np.zeros(3),
+        inertia_obj=inertia,
+        part_rgba=np.array([[0.8, 0.2, 0.2, 1.0]]),
+    )
+
+
+def box_scene(xy_m: tuple[float, float] = CENTER_XY_M, drop_m: float = 0.002) -> SceneSpec:
+    T = make_pose(rot_z(YAW_RAD), (xy_m[0], xy_m[1], LAYOUT.support_z_m + HALF_M[2] + drop_m))
+    return SceneSpec(LAYOUT, box_object(), T)
+
+
+def top_down_grasp(T_world_obj: np.ndarray, offset_world_m: np.ndarray | None = None) -> Grasp:
+    """TCP at the box centre, approaching straight down, closing across the 3 cm side."""
+    y = T_world_obj[:3, 0]
+    z = np.array([0.0, 0.0, -1.0])
+    R = np.column_stack([np.cross(y, z), y, z])
+    p = T_world_obj[:3, 3] + (np.zeros(3) if offset_world_m is None else offset_world_m)
+    empty = np.zeros((0, 3))
+    return Grasp(make_pose(R, p), float(SIZE_M[0]), empty, empty, empty)
+
+
+def box_surface_distance_m(points_obj: np.ndarray) -> np.ndarray:
+    """|signed distance| of points (object frame) to the box surface."""
+    q = np.abs(points_obj) - HALF_M
+    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    inside = np.minimum(q.max(axis=1), 0.0)
+    return np.abs(outside + inside)
+
+
+def back_project_world(cam: CameraSpec, depth_m: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    i = cam.intrinsics
+    v, u = np.nonzero(pixels)
+    d = depth_m[v, u]
+    p_cam = np.stack([(u - i.cx_px) / i.fx_px * d, (v - i.cy_px) / i.fy_px * d, d], axis=1)
+    return transform_points(cam.T_world_cam, p_cam)
+
+
+@pytest.fixture(scope="module")
+def backend() -> MujocoPandaBackend:
+    b = MujocoPandaBackend(depth_noise={"enabled": False})
+    yield b
+    b.close()
+
+
+@pytest.fixture(scope="module")
+def settled(backend: MujocoPandaBackend) -> np.ndarray:
+    """The box's settled pose; also leaves ``backend`` in the settled scene."""
+    return backend.reset(box_scene(), seed=3).T_world_obj
+
+
+def test_import_has_no_engine_side_effects() -> None:
+    code = (
+        "import sys, taskgrasp_plugins.simulators.mujoco_panda as m; "
+        "print('mujoco' in sys.modules, m.taskgrasp_register_simulators()['mujoco'].__name__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "MujocoPandaBackend"]
+
+
+def test_registration_and_protocol(backend: MujocoPandaBackend) -> None:
+    assert taskgrasp_register_simulators() == {"mujoco": MujocoPandaBackend}
+    assert isinstance(backend, SimulatorBackend)
+    assert backend.name == "mujoco"
+
+
+def test_config_file_matches_constructor() -> None:
+    conf = yaml.safe_load((ROOT / "conf/sim/mujoco.yaml").read_text())
+    assert conf.pop("name") == "mujoco"
+    params = inspect.signature(MujocoPandaBackend.__init__).parameters
+    kwargs = {k: p for k, p in params.items() if k != "self"}
+    assert set(conf) == set(kwargs)
+    for key, p in kwargs.items():
+        assert p.kind is inspect.Parameter.KEYWORD_ONLY and p.annotation is not inspect._empty
+        default = p.default
+        if key == "depth_noise":
+            from dataclasses import asdict
+
+            from taskgrasp_core.sensor import DepthNoiseModel
+
+            assert conf[key] == asdict(DepthNoiseModel())
+        elif isinstance(default, tuple):
+            assert conf[key] == pytest.approx(list(default)), key
+        else:
+            assert conf[key] == default, key
+
+
+def test_fk_of_home_matches_pybullet(backend: MujocoPandaBackend) -> None:
+    import pybullet as pb
+
+    cid = pb.connect(pb.DIRECT)
+    try:
+        robot = pb.loadURDF(str(panda_urdf_path()), useFixedBase=True, physicsClientId=cid)
+        names = {pb.getJointInfo(robot, j, physicsClientId=cid)[12].decode(): j for j in range(12)}
+        for j, q in enumerate(HOME_Q):
+            pb.resetJointState(robot, j, q, physicsClientId=cid)
+        state = pb.getLinkState(
+            robot, names["panda_hand"], computeForwardKinematics=True, physicsClientId=cid
+        )
+        # linkWorldPosition/Orientation (indices 4, 5) are the URDF link frame.
+        T_pb = make_pose(matrix_from_quat_xyzw(state[5]), state[4])
+    finally:
+        pb.disconnect(cid)
+    T_mj = backend.hand_pose(HOME_Q)
+    assert np.linalg.norm(T_mj[:3, 3] - T_pb[:3, 3]) < 1e-3
+    assert math.degrees(rotation_angle_rad(T_mj, T_pb)) < 0.5
+    # And the configuration is what HOME_Q promises: hand above the tray, pointing down.
+    assert T_mj[2, 2] < -0.99
+
+
+def test_box_settles_on_tray(backend: MujocoPandaBackend, settled: np.ndarray) -> None:
+    assert settled[2, 3] == pytest.approx(LAYOUT.support_z_m + HALF_M[2], abs=3e-3)
+    assert np.linalg.norm(settled[:2, 3] - CENTER_XY_M) < 3e-3
+    assert math.degrees(rotation_angle_rad(settled, rot_z(YAW_RAD))) < 1.0
+
+
+def test_depth_back_projects_onto_box_and_mask_covers_it(
+    backend: MujocoPandaBackend, settled: np.ndarray
+) -> None:
+    views = backend.render(CameraRig().cameras(LAYOUT))
+    assert len(views) == 4
+    T_obj_world = invert(backend.object_pose())
+    for v in views:
+        i = v.camera.intrinsics
+        assert v.rgb.shape == (i.height_px, i.width_px, 3)
+        on_mask = v.mask & (v.depth_m > 0)
+        assert on_mask.sum() > 500, v.camera.name
+        p_obj = transform_points(T_obj_world, back_project_world(v.camera, v.depth_m, on_mask))
+        dist = box_surface_distance_m(p_obj)
+        assert np.median(dist) < 1e-3 and np.percentile(dist, 99) < 2e-3, v.camera.name
+        # Every pixel whose depth lands on the box (off the tray) is in the mask, and back.
+        every = v.depth_m > 0
+        p_all = transform_points(T_obj_world, back_project_world(v.camera, v.depth_m, every))
+        on_box = np.zeros_like(every)
+        on_box[every] = np.all(np.abs(p_all) < HALF_M + 1e-3, axis=1)
+        # (Grazing pixels the sensor model drops have no depth; compare where depth exists.)
+        iou = (on_box & on_mask).sum() / (on_box | on_mask).sum()
+        assert iou > 0.95, (v.camera.name, iou)
+        # The box is red and the tray grey: the mask sees the box's colour.
+        assert v.rgb[v.mask][:, 0].mean() > 2 * v.rgb[v.mask][:, 1].mean()
+
+
+def test_depth_noise_is_seeded_and_applied() -> None:
+    cam = CameraRig(width_px=160, height_px=90).cameras(LAYOUT)[0]
+    out = []
+    for _ in range(2):
+        b = MujocoPandaBackend()
+        b.reset(box_scene(), seed=11)
+        out.append(b.render([cam])[0])
+        b.close()
+    assert np.array_equal(out[0].depth_m, out[1].depth_m)
+    v = out[0]
+    valid = v.depth_m > 0
+    assert np.all(v.depth_var_m2[valid] > 0) and np.all(v.depth_var_m2[~valid] == 0)
+
+
+def test_parked_arm_does_not_occlude_the_tray(
+    backend: MujocoPandaBackend, settled: np.ndarray
+) -> None:
+    """No robot pixel lies in front of the far side of the volume 25 cm above the tray."""
+    cx, cy = LAYOUT.tray_center_xy_m
+    lx, ly = LAYOUT.tray_size_m
+    lo = np.array([cx - lx / 2, cy - ly / 2, LAYOUT.support_z_m])
+    hi = np.array([cx + lx / 2, cy + ly / 2, LAYOUT.support_z_m + 0.25])
+    robot = list(backend.robot_body_ids())
+    views = backend.render(CameraRig().cameras(LAYOUT))
+    seen_robot = 0
+    for v in views:
+        _, body = backend.segmentation(v.camera)
+        pix = np.isin(body, robot) & (v.depth_m > 0)
+        seen_robot += int(pix.sum())
+        i = v.camera.intrinsics
+        vv, uu = np.nonzero(pix)
+        dirs = (
+            np.stack([(uu - i.cx_px) / i.fx_px, (vv - i.cy_px) / i.fy_px, np.ones(len(uu))], axis=1)
+            @ v.camera.T_world_cam[:3, :3].T
+        )
+        o = v.camera.T_world_cam[:3, 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (lo - o) / dirs, (hi - o) / dirs
+        t_in = np.nanmax(np.minimum(t1, t2), axis=1)
+        t_out = np.nanmin(np.maximum(t1, t2), axis=1)
+        crosses = (t_out >= t_in) & (t_out > 0)
+        assert int(np.sum(crosses & (v.depth_m[vv, uu] < t_out))) == 0, v.camera.name
+    assert seen_robot > 0  # the check looked at real robot pixels (the base behind the tray)
+    assert np.allclose(backend._data.qpos[:7], PARK_Q, atol=0.02)
+
+
+def test_keypoints_follow_pose(backend: MujocoPandaBackend, settled: np.ndarray) -> None:
+    kp = backend.keypoints_world()
+    assert kp.names == ("end_a", "end_b") and kp.links == ((0, 1),)
+    assert np.all(kp.confidence == 1.0)
+    axis = rot_z(YAW_RAD)[:, 1]
+    expected = settled[:3, 3] + np.outer([-HALF_M[1], HALF_M[1]], axis)
+    assert np.allclose(kp.positions_world, expected, atol=3e-3)
+    assert np.allclose(
+        kp.positions_world, transform_points(backend.object_pose(), box_object().keypoints_obj)
+    )
+
+
+def test_good_top_down_grasp_is_stable() -> None:
+    b = MujocoPandaBackend(depth_noise={"enabled": False})
+    T = b.reset(box_scene(), seed=0).T_world_obj
+    result = b.execute(top_down_grasp(T), panda_gripper_spec(), ExecutionProtocol())
+    assert result.stable and not result.failed, result.reason
+    assert result.final_height_m >= 0.08
+    assert set(result.phase_times_s) == {"pregrasp", "approach", "close", "lift", "hold"}
+    assert result.phase_times_s["hold"] == pytest.approx(10.0, abs=0.01)
+    # Contacts on both 3 cm faces (x = +-15 mm in the box frame).
+    c = result.finger_contacts_obj
+    assert len(c) >= 2
+    assert np.all(np.abs(np.abs(c[:, 0]) - HALF_M[0]) < 2e-3)
+    assert (c[:, 0] > 0).any() and (c[:, 0] < 0).any()
+    # The keypoints rose with the object.
+    assert b.keypoints_world().positions_world[:, 2].min() > T[2, 3] + 0.07
+    b.close()
+
+
+def test_grasp_on_air_is_not_stable() -> None:
+    b = MujocoPandaBackend(depth_noise={"enabled": False})
+    T = b.reset(box_scene(), seed=0).T_world_obj
+    beside = T[:3, 1] * (HALF_M[1] + 0.05)  # 5 cm beyond the box's end
+    result = b.execute(top_down_grasp(T, beside), panda_gripper_spec(), ExecutionProtocol())
+    assert not result.stable and not result.failed
+    assert result.final_height_m < 0.01
+    assert len(result.finger_contacts_obj) == 0
+    b.close()
+
+
+def test_out_of_reach_object_raises(backend: MujocoPandaBackend) -> None:
+    far = SceneSpec(LAYOUT, box_object(), make_pose(t=(0.95, 0.0, 0.2)))
+    with pytest.raises(UnreachableError, match="max_reach_m"):
+        backend.reset(far, seed=0)
+    sunk = SceneSpec(LAYOUT, box_object(), make_pose(t=(0.5, 0.0, LAYOUT.support_z_m)))
+    with pytest.raises(UnreachableError, match="below the surface"):
+        backend.reset(sunk, seed=0)
+
+
+def test_unreachable_grasp_and_divergence_end_as_failed() -> None:
+    b = MujocoPandaBackend(depth_noise={"enabled": False})
+    T = b.reset(box_scene(), seed=0).T_world_obj
+    far = top_down_grasp(T, np.array([0.9, 0.0, 0.0]))
+    result = b.execute(far, panda_gripper_spec(), ExecutionProtocol())
+    assert result.failed and not result.stable
+    assert result.reason.startswith("unreachable")
+    b._data.qvel[:] = np.nan  # what a blown-up contact leaves behind
+    result = b.execute(top_down_grasp(T), panda_gripper_spec(), ExecutionProtocol())
+    assert result.failed and not result.stable
+    assert result.reason.startswith("diverged")
+    b.close()
