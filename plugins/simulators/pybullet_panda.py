@@ -519,13 +519,18 @@ class PybulletPandaBackend:
             rotation_angle_rad(T[:3, :3], T_target[:3, :3]),
         )
 
-    def _ik(self, T_world_hand: Float, q_seed: Sequence[float]) -> tuple[Float, float, float]:
+    def _ik(
+        self, T_world_hand: Float, q_seed: Sequence[float], posture: bool = True
+    ) -> tuple[Float, float, float]:
         """Joint angles reaching ``T_world_hand``, starting from ``q_seed``.
 
         PyBullet's null-space IK (limits, rest pose HOME_Q) gives a well-conditioned posture;
         it is re-run from its own answer until the pose error stops shrinking, because one
         call stops short of the target when the null-space term pulls away. Leaves the arm at
-        the answer (callers restore the state they need). Returns ``(q, pos_err_m, rot_err_rad)``.
+        the answer (callers restore the state they need). Along a path (``posture=False``)
+        the seed is the previous waypoint's answer, so plain damped least squares from it
+        keeps the posture and converges in one or two calls.
+        Returns ``(q, pos_err_m, rot_err_rad)``.
         """
         p = self.pb
         pos = T_world_hand[:3, 3].tolist()
@@ -538,7 +543,7 @@ class PybulletPandaBackend:
         best = (np.asarray(q_seed, dtype=np.float64), *self._pose_error(T_world_hand))
         for it in range(12):
             kw: dict[str, Any] = {"maxNumIterations": 200, "residualThreshold": 1e-7}
-            if it < 6:
+            if posture and it < 6:
                 kw.update(
                     lowerLimits=lower,
                     upperLimits=upper,
@@ -553,7 +558,7 @@ class PybulletPandaBackend:
             e_pos, e_rot = self._pose_error(T_world_hand)
             if e_pos + 0.1 * e_rot < best[1] + 0.1 * best[2]:
                 best = (q, e_pos, e_rot)
-            if e_pos < 1e-4 and e_rot < 1e-3:
+            if e_pos < 2e-4 and e_rot < 2e-3:
                 break
         del p
         self._set_arm(best[0])
@@ -570,7 +575,7 @@ class PybulletPandaBackend:
         out: list[Float] = []
         q = np.asarray(q_seed, dtype=np.float64)
         for i, T in enumerate(poses):
-            q, e_pos, e_rot = self._ik(T, q)
+            q, e_pos, e_rot = self._ik(T, q, posture=False)
             if e_pos > self.ik_tolerance_m or e_rot > self.ik_tolerance_rad:
                 return out, (
                     f"unreachable: {what} waypoint {i + 1}/{len(poses)} missed by "
