@@ -2,6 +2,7 @@
 # Every key is a constructor keyword; units and reasons: docs/simulators-mujoco.md.
 name: mujoco
 timestep_s: 0.002
+integrator: implicitfast
 solver_iterations: 50
 ls_iterations: 20
 cone: elliptic

@@ -39,6 +39,7 @@ from taskgrasp_plugins.simulators.common import (
 )
 from taskgrasp_plugins.simulators.mujoco_scene import (
     FINGER_BODIES,
+    INTEGRATORS,
     OBJECT_BODY,
     RENDER_CAMERA,
     PhysicsSettings,
@@ -103,6 +104,7 @@ class MujocoPandaBackend:
         self,
         *,
         timestep_s: float = 0.002,
+        integrator: str = "implicitfast",
         solver_iterations: int = 50,
         ls_iterations: int = 20,
         cone: str = "elliptic",
@@ -138,6 +140,10 @@ class MujocoPandaBackend:
         zfar_m: float = 5.0,
         depth_noise: Mapping[str, Any] | None = None,
     ) -> None:
+        if integrator not in INTEGRATORS:
+            raise ConfigError(
+                f"sim.integrator: expected one of {sorted(INTEGRATORS)}, got {integrator!r}"
+            )
         if cone not in ("elliptic", "pyramidal"):
             raise ConfigError(f"sim.cone: expected 'elliptic' or 'pyramidal', got {cone!r}")
         for key, value in (("sim.arm_kp", arm_kp), ("sim.arm_kv", arm_kv), ("sim.park_q", park_q)):
@@ -155,6 +161,7 @@ class MujocoPandaBackend:
             ) from err
         self._settings = PhysicsSettings(
             timestep_s=float(timestep_s),
+            integrator=integrator,
             solver_iterations=int(solver_iterations),
             ls_iterations=int(ls_iterations),
             cone=cone,
@@ -592,6 +599,27 @@ class MujocoPandaBackend:
             finger_contacts_obj=contacts_obj,
             phase_times_s=phases,
         )
+
+    def set_gripper_width(self, width_m: float, settle_s: float = 0.5) -> float:
+        """Command an opening between the pads, simulate ``settle_s``, return the measured one.
+
+        The arm holds its current targets; the fingers push with at most the grip force in
+        use (``grip_force_n``, or the last gripper's ``max_force_n``).
+        """
+        self._require_scene()
+        self._data.ctrl[self._finger_act] = float(np.clip(width_m, 0.0, 2 * FINGER_MAX_M))
+        try:
+            self._step(max(1, int(round(settle_s / self._model.opt.timestep))))
+        except _DivergedError as err:
+            raise SimulationError(
+                f"the simulation diverged while moving the fingers: {err}"
+            ) from err
+        return self.finger_width_m()
+
+    def finger_width_m(self) -> float:
+        """Current opening between the pads (sum of the two finger joints), m."""
+        self._require_scene()
+        return float(np.sum(self._data.qpos[self._finger_qadr]))
 
     def _via_height(self, wp: Any) -> float:
         """Hand height for the transit: above the pre-grasp and clear of the object's top.

@@ -56,6 +56,13 @@ FINGER_TENDON = "finger_width"
 # Efforts (N m) of panda.urdf's arm joints, used as actuator force ranges.
 ARM_EFFORT_NM: tuple[float, ...] = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
 
+INTEGRATORS = {
+    "euler": lambda mj: mj.mjtIntegrator.mjINT_EULER,
+    "implicitfast": lambda mj: mj.mjtIntegrator.mjINT_IMPLICITFAST,
+    "implicit": lambda mj: mj.mjtIntegrator.mjINT_IMPLICIT,
+    "rk4": lambda mj: mj.mjtIntegrator.mjINT_RK4,
+}
+
 TABLE_RGBA = (0.62, 0.50, 0.38, 1.0)
 TRAY_RGBA = (0.55, 0.55, 0.57, 1.0)
 
@@ -65,6 +72,7 @@ class PhysicsSettings:
     """Engine settings the model is compiled with (all from the backend's constructor)."""
 
     timestep_s: float
+    integrator: str
     solver_iterations: int
     ls_iterations: int
     cone: str
@@ -150,8 +158,12 @@ def _add_robot(spec: Any, mujoco: Any, settings: PhysicsSettings, base_z_m: floa
     # opening width q1 + q2 through a fixed tendon, so its force (clamped to the grip force)
     # is the force each pad presses with.
     for name in FINGER_JOINTS:
-        spec.joint(name).armature = 0.01
-        spec.joint(name).damping = [2.0, 0.0, 0.0]
+        joint = spec.joint(name)
+        joint.armature = 0.01
+        joint.damping = [2.0, 0.0, 0.0]
+        # The URDF's 20 N finger effort would cap the grip below GripperSpec.max_force_n;
+        # the tendon actuator's force range is the grip limit instead.
+        joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
     eq = spec.add_equality(name="finger_mimic")
     eq.type = mujoco.mjtEq.mjEQ_JOINT
     eq.name1, eq.name2 = FINGER_JOINTS
@@ -321,6 +333,10 @@ def _add_object(
                 pair.geomname1 = fg.name
                 pair.geomname2 = f"object_hull_{i}"
                 pair.condim = settings.finger_condim
+                # Stiff pad contact: with MuJoCo's default 20 ms time constant a 70 N grip
+                # sinks the pads ~5 mm into the object and squeezes it out of the grasp.
+                pair.solref = [2.0 * settings.timestep_s, 1.0]
+                pair.solimp = [0.95, 0.99, 0.001, 0.5, 2.0]
                 pair.friction = [
                     mu,
                     mu,
@@ -333,6 +349,9 @@ def _add_object(
 def _apply_options(spec: Any, mujoco: Any, settings: PhysicsSettings) -> None:
     opt = spec.option
     opt.timestep = settings.timestep_s
+    # Position actuators' kv is a velocity-dependent force; Euler integrates it explicitly,
+    # which oscillates for the light fingers at 2 ms (kv dt / m > 2). implicitfast does not.
+    opt.integrator = INTEGRATORS[settings.integrator](mujoco)
     opt.iterations = settings.solver_iterations
     opt.ls_iterations = settings.ls_iterations
     opt.cone = (
