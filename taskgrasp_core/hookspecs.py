@@ -26,6 +26,7 @@ import pluggy
 
 if TYPE_CHECKING:
     from taskgrasp_core.pipeline import TrialRecord
+    from taskgrasp_core.types import ObjectModel
 
 PROJECT = "taskgrasp"
 
@@ -121,6 +122,20 @@ def taskgrasp_register_grasp_filters() -> Mapping[str, Factory] | None:
 
     ``factory(**settings)`` returns a callable ``(grasp, context) -> bool``; a candidate is
     kept only if every filter listed in ``sampling.filters`` returns True.
+    """
+
+
+# --- judging ---------------------------------------------------------------------------------
+
+
+@hookspec(firstresult=True)
+def taskgrasp_judge_suitability(obj: ObjectModel, task: str, contacts_obj: Any) -> Any:
+    """Judge whether finger contacts suit ``task``; called after execution.
+
+    ``contacts_obj`` is a (k, 3) float64 array of finger contact points in the object frame.
+    Returns an object with ``suitable: bool``, ``reason: str`` and ``contact_parts``, or None
+    when the plugin cannot judge this class or task. The first non-None result is used; with
+    none, result.json records ``task_suitable: null``.
     """
 
 

@@ -49,7 +49,8 @@ class DepthNoiseModel:
     def __post_init__(self) -> None:
         if self.combine not in ("sum_of_squares", "sum_of_errors"):
             raise ConfigError(
-                f"sensor.combine: expected 'sum_of_squares' or 'sum_of_errors', got {self.combine!r}"
+                "sensor.combine: expected 'sum_of_squares' or 'sum_of_errors', "
+                f"got {self.combine!r}"
             )
 
     @property
@@ -75,10 +76,7 @@ def depth_variance_m2(depth_m: Float, theta_rad: Float, model: DepthNoiseModel) 
     e_d = depth_rms_error_mm(np.asarray(depth_m) * 1000.0, model)
     theta = np.clip(np.asarray(theta_rad, dtype=np.float64), 0.0, np.pi / 2 - 1e-3)
     e_t = incidence_error_mm(theta)
-    if model.combine == "sum_of_squares":
-        var_mm2 = e_d**2 + e_t**2
-    else:
-        var_mm2 = (e_d + e_t) ** 2
+    var_mm2 = e_d**2 + e_t**2 if model.combine == "sum_of_squares" else (e_d + e_t) ** 2
     return var_mm2 * 1e-6
 
 

@@ -33,7 +33,9 @@ def _array(
 ) -> np.ndarray:
     """Convert ``value`` to ``dtype`` and check it against ``shape`` (None = any length)."""
     arr = np.asarray(value, dtype=dtype)
-    ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+    ok = arr.ndim == len(shape) and all(
+        s is None or s == a for s, a in zip(shape, arr.shape, strict=False)
+    )
     if not ok:
         want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
         raise InputError(

@@ -1,0 +1,24 @@
+# The default trial: a screwdriver on the tray, handed over, seen by 4 cameras, fused with the
+# Open3D TSDF, oracle keypoints, baseline criteria (P1 + P2).
+# `gripper` and `sim` are not in this list on purpose: the console script adds
+# +gripper=panda and +sim=mujoco when the command line chooses none (see docs/config.md).
+defaults:
+  - taskgrasp_schema
+  - fusion: tsdf
+  - keypoints: oracle
+  - constraints: baseline
+  - sampling: seeds
+  - object: screwdriver
+  - task: handover
+  - _self_
+
+seed: 0
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${object.name}_${task.name}_s${seed}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}_${object.name}_${task.name}_s${seed}

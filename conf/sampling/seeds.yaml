@@ -1,0 +1,10 @@
+# Paper, Section III-D: 45 seeds x 3 rotations, 3 refinement iterations (15 deg, 5 mm, halved).
+name: seeds
+filters: [table_clearance]
+n_seeds: 45
+rotations_deg: [0.0, 20.0, -20.0]
+refine_iterations: 3
+refine_angle_deg: 15.0
+refine_offset_m: 0.005
+seed_with_replacement: false
+finger_clearance_m: 0.004

@@ -1,0 +1,2 @@
+# Task: tool_use (see docs/objects.md for how suitability is judged).
+name: tool_use

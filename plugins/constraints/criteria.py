@@ -1,0 +1,114 @@
+"""Grasp-quality criteria of the paper (eqs. 3 and 4) and the table-collision filter."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from taskgrasp_plugins.grippers.panda import box_corners, gripper_boxes
+
+from taskgrasp_core.errors import ConfigError
+from taskgrasp_core.geometry import transform_points
+from taskgrasp_core.hookspecs import hookimpl
+from taskgrasp_core.scoring import ScoringContext
+from taskgrasp_core.types import Grasp
+
+# The paper's symbol of each built-in criterion, as written into result.json.
+PAPER_SYMBOLS = {"contact_angle": "P1", "surface_quality": "P2", "task": "P3"}
+
+
+def contact_angle_probability(alphas_rad: np.ndarray, cone_angle_rad: float) -> float:
+    """eq. 3: P1 = sum_i (1 - (2/theta)|pi - alpha_i|) / k if every |pi - alpha_i| < theta/2.
+
+    ``alphas_rad`` are the angles between each finger's contact (pressing) vector and the
+    outward surface normal; pi means the finger presses straight into the surface.
+    """
+    dev = np.abs(np.pi - np.asarray(alphas_rad, dtype=np.float64))
+    if len(dev) == 0 or np.any(dev >= cone_angle_rad / 2.0):  # z_i = 0 for some contact
+        return 0.0
+    return float(np.sum(1.0 - (2.0 / cone_angle_rad) * dev) / len(dev))  # eq. 3
+
+
+def surface_probability(c: np.ndarray, u: np.ndarray, c_max: float) -> float:
+    """eq. 4: P2 = prod_i (1 - c_i/c_max)(1 - 3 u_i) if every c_i < c_max, else 0."""
+    c = np.asarray(c, dtype=np.float64)
+    u = np.asarray(u, dtype=np.float64)
+    if len(c) == 0 or np.any(c >= c_max):
+        return 0.0
+    return float(np.prod((1.0 - c / c_max) * np.clip(1.0 - 3.0 * u, 0.0, 1.0)))  # eq. 4
+
+
+class ContactAngle:
+    """P1 (eq. 3) from the finger directions and the cloud normals at the contacts.
+
+    Args:
+        cone_angle_deg: theta, the friction cone's full apex angle: contacts whose normal
+            deviates from the pressing direction by theta/2 or more score 0. The default,
+            2 atan(0.7) = 70 degrees, is a friction coefficient of 0.7 (the Panda's rubber
+            pads on wood or plastic; the paper gives no value).
+    """
+
+    def __init__(self, *, cone_angle_deg: float = 70.0) -> None:
+        if not 0 < cone_angle_deg < 180:
+            raise ConfigError(
+                f"constraints.criteria.contact_angle.cone_angle_deg: expected in (0, 180), "
+                f"got {cone_angle_deg}"
+            )
+        self.cone_angle_rad = math.radians(cone_angle_deg)
+
+    def __call__(self, grasp: Grasp, context: ScoringContext) -> float:
+        cos = np.einsum("ij,ij->i", grasp.finger_directions_world, grasp.contact_normals_world)
+        alphas = np.arccos(np.clip(cos, -1.0, 1.0))
+        return contact_angle_probability(alphas, self.cone_angle_rad)
+
+
+class SurfaceQuality:
+    """P2 (eq. 4) from the fused uncertainty c and surface variation u at the contacts.
+
+    Args:
+        c_max_m2: the largest tolerated fused depth variance (m^2); contacts at or above it
+            score 0. 4e-6 m^2 is a 2 mm standard deviation.
+    """
+
+    def __init__(self, *, c_max_m2: float = 4e-6) -> None:
+        if c_max_m2 <= 0:
+            raise ConfigError(
+                f"constraints.criteria.surface_quality.c_max_m2: must be positive, got {c_max_m2}"
+            )
+        self.c_max_m2 = c_max_m2
+
+    def __call__(self, grasp: Grasp, context: ScoringContext) -> float:
+        idx = context.nearest(grasp.contacts_world)
+        cloud = context.cloud
+        return surface_probability(
+            cloud.uncertainty[idx], cloud.surface_variation[idx], self.c_max_m2
+        )
+
+
+class TableClearance:
+    """Rejects grasps whose open hand would reach below the support plane plus a clearance.
+
+    Args:
+        clearance_m: how far above the support plane every gripper box corner must stay.
+    """
+
+    def __init__(self, *, clearance_m: float = 0.003) -> None:
+        self.clearance_m = clearance_m
+
+    def __call__(self, grasp: Grasp, context: ScoringContext) -> bool:
+        spec = context.gripper
+        corners = np.concatenate([box_corners(b) for b in gripper_boxes(spec, spec.max_width_m)])
+        z = transform_points(grasp.T_world_gripper, corners)[:, 2]
+        return bool(z.min() >= context.support_z_m + self.clearance_m)
+
+
+@hookimpl
+def taskgrasp_register_criteria() -> dict[str, type]:
+    """P1 and P2 of the paper."""
+    return {"contact_angle": ContactAngle, "surface_quality": SurfaceQuality}
+
+
+@hookimpl
+def taskgrasp_register_grasp_filters() -> dict[str, type]:
+    """The paper's table-collision rejection."""
+    return {"table_clearance": TableClearance}

@@ -1,0 +1,78 @@
+"""Point-cloud operations shared by fusion methods: uniform resampling and surface variation."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from taskgrasp_core.errors import InputError
+from taskgrasp_core.types import SurfaceCloud
+
+Float = NDArray[np.float64]
+
+
+def local_geometry(points: Float, k: int = 16) -> tuple[Float, Float]:
+    """Surface variation and PCA normal of each point's k-nearest-neighbour covariance.
+
+    u = lambda_min / sum(lambda) (Pauly et al. 2002; eq. 4's u): 0 on a plane, 1/3 for an
+    isotropic neighbourhood. The normal is the eigenvector of lambda_min, unoriented.
+    Returns ``(u (N,), normals (N, 3))``.
+    """
+    n = len(points)
+    if n == 0:
+        return np.zeros(0), np.zeros((0, 3))
+    k = min(k, n)
+    _, idx = cKDTree(points).query(points, k=k)
+    idx = np.asarray(idx).reshape(n, k)
+    nb = points[idx]  # (N, k, 3)
+    centred = nb - nb.mean(axis=1, keepdims=True)
+    cov = np.einsum("nki,nkj->nij", centred, centred) / k
+    lam, vec = np.linalg.eigh(cov)  # ascending eigenvalues
+    total = lam.sum(axis=1)
+    u = np.where(total > 0, lam[:, 0] / np.maximum(total, 1e-30), 0.0)
+    return u, vec[:, :, 0]
+
+
+def voxel_resample(
+    points: Float, normals: Float, variance: Float, voxel_m: float
+) -> tuple[Float, Float, Float]:
+    """Uniform resampling: one point per occupied voxel of size ``voxel_m`` (the mean of its
+    points, their renormalised mean normal and their mean variance)."""
+    if voxel_m <= 0:
+        raise InputError(f"voxel_resample: voxel size must be positive, got {voxel_m}")
+    if len(points) == 0:
+        return points, normals, variance
+    keys = np.floor(points / voxel_m).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    m = len(counts)
+    p = np.zeros((m, 3))
+    nrm = np.zeros((m, 3))
+    var = np.zeros(m)
+    np.add.at(p, inverse, points)
+    np.add.at(nrm, inverse, normals)
+    np.add.at(var, inverse, variance)
+    p /= counts[:, None]
+    var /= counts
+    lens = np.linalg.norm(nrm, axis=1, keepdims=True)
+    nrm = np.where(lens > 1e-12, nrm / np.maximum(lens, 1e-12), 0.0)
+    keep = lens[:, 0] > 1e-12
+    return p[keep], nrm[keep], var[keep]
+
+
+def make_cloud(
+    points: Float, normals: Float, variance: Float, voxel_m: float, k_variation: int
+) -> SurfaceCloud:
+    """Resample uniformly, attach surface variation, and refine normals: the common tail of
+    every fusion.
+
+    SDF-gradient normals are biased where a surface was seen only at grazing angles (the
+    underside of a lying tool), so the normal is re-estimated by PCA of the neighbourhood and
+    oriented to agree with the fused normal.
+    """
+    p, n, v = voxel_resample(points, normals, variance, voxel_m)
+    u, n_pca = local_geometry(p, k_variation)
+    flip = np.einsum("ij,ij->i", n_pca, n) < 0
+    n_pca[flip] *= -1.0
+    return SurfaceCloud(p, n_pca, v, u)

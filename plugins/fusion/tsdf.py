@@ -1,0 +1,134 @@
+"""Open3D TSDF fusion (tensor ``VoxelBlockGrid``): the deterministic-weight baseline.
+
+Curless & Levoy weighting, no uncertainty model: every point gets ``uncertainty = 0``, so the
+uncertainty factor of eq. 4 is 1. The probabilistic SDF (eq. 1) is the alternative plugin.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from taskgrasp_plugins.fusion.cloud_ops import make_cloud
+
+from taskgrasp_core.errors import InputError
+from taskgrasp_core.geometry import invert
+from taskgrasp_core.hookspecs import hookimpl
+from taskgrasp_core.types import RGBDView, SurfaceCloud
+
+
+class TsdfFusion:
+    """Integrates masked depth of every view into a sparse TSDF and extracts the surface.
+
+    Args:
+        voxel_size_m: TSDF voxel edge.
+        trunc_voxel_multiplier: truncation band in voxels (sdf_trunc = multiplier x voxel).
+        depth_max_m: depth beyond this is ignored.
+        weight_threshold: minimum integration weight of an extracted surface voxel.
+        sample_spacing_m: spacing of the uniformly resampled output cloud.
+        k_variation: neighbours for the surface-variation estimate.
+        block_count: voxel blocks allocated (16^3 voxels each).
+        max_depth_std_m: pixels whose sensor-model standard deviation exceeds this are not
+            integrated. Plain TSDF weighting cannot discount them, and at grazing incidence
+            eq. 8 gives centimetres of error (0: keep every pixel).
+    """
+
+    def __init__(
+        self,
+        *,
+        voxel_size_m: float = 0.002,
+        trunc_voxel_multiplier: float = 6.0,
+        depth_max_m: float = 2.0,
+        weight_threshold: float = 1.0,
+        sample_spacing_m: float = 0.003,
+        k_variation: int = 16,
+        block_count: int = 1000,
+        max_depth_std_m: float = 0.0,
+    ) -> None:
+        if voxel_size_m <= 0 or sample_spacing_m <= 0:
+            raise InputError("fusion: voxel_size_m and sample_spacing_m must be positive")
+        self.voxel_size_m = voxel_size_m
+        self.trunc_voxel_multiplier = trunc_voxel_multiplier
+        self.depth_max_m = depth_max_m
+        self.weight_threshold = weight_threshold
+        self.sample_spacing_m = sample_spacing_m
+        self.k_variation = k_variation
+        self.block_count = block_count
+        self.max_depth_std_m = max_depth_std_m
+
+    def fuse(self, views: Sequence[RGBDView]) -> SurfaceCloud:
+        """Fuse the object pixels (``mask``) of ``views`` into a world-frame cloud."""
+        import open3d as o3d
+        import open3d.core as o3c
+
+        if not views:
+            raise InputError("fusion: no views to fuse")
+        vbg = o3d.t.geometry.VoxelBlockGrid(
+            attr_names=("tsdf", "weight", "color"),
+            attr_dtypes=(o3c.float32, o3c.float32, o3c.float32),
+            attr_channels=((1), (1), (3)),
+            voxel_size=self.voxel_size_m,
+            block_resolution=16,
+            block_count=self.block_count,
+            device=o3c.Device("CPU:0"),
+        )
+        integrated = 0
+        for view in views:
+            keep = view.mask
+            if self.max_depth_std_m > 0:
+                keep = keep & (view.depth_var_m2 <= self.max_depth_std_m**2)
+            depth = np.where(keep, view.depth_m, 0.0).astype(np.float32)
+            if not np.any(depth > 0):
+                continue
+            depth_img = o3d.t.geometry.Image(o3c.Tensor(depth))
+            color_img = o3d.t.geometry.Image(o3c.Tensor(view.rgb.astype(np.float32) / 255.0))
+            K = o3c.Tensor(view.camera.intrinsics.K, o3c.float64)
+            T_cam_world = o3c.Tensor(invert(view.camera.T_world_cam), o3c.float64)
+            blocks = vbg.compute_unique_block_coordinates(
+                depth_img, K, T_cam_world, 1.0, self.depth_max_m, self.trunc_voxel_multiplier
+            )
+            vbg.integrate(
+                blocks,
+                depth_img,
+                color_img,
+                K,
+                K,
+                T_cam_world,
+                1.0,
+                self.depth_max_m,
+                self.trunc_voxel_multiplier,
+            )
+            integrated += 1
+        if integrated == 0:
+            raise InputError("fusion: no view has object pixels with depth (empty masks?)")
+        pcd = vbg.extract_point_cloud(self.weight_threshold)
+        if "positions" not in pcd.point or len(pcd.point.positions) == 0:
+            raise InputError("fusion: the TSDF holds no surface (too few overlapping views?)")
+        points = pcd.point.positions.numpy().astype(np.float64)
+        normals = pcd.point.normals.numpy().astype(np.float64)
+        # Open3D's normals are the TSDF gradient: they point out of the object (SDF grows
+        # outward). Orient any stragglers toward the cameras that saw them.
+        normals = _orient_toward_cameras(points, normals, views)
+        return make_cloud(
+            points, normals, np.zeros(len(points)), self.sample_spacing_m, self.k_variation
+        )
+
+
+def _orient_toward_cameras(
+    points: np.ndarray, normals: np.ndarray, views: Sequence[RGBDView]
+) -> np.ndarray:
+    """Flip normals that face away from every camera (a surface seen is seen from outside)."""
+    eyes = np.stack([v.camera.T_world_cam[:3, 3] for v in views])
+    to_eye = eyes[None, :, :] - points[:, None, :]
+    facing = np.einsum("nj,nkj->nk", normals, to_eye)
+    away = np.all(facing < 0, axis=1)
+    out = normals.copy()
+    out[away] *= -1.0
+    lens = np.linalg.norm(out, axis=1, keepdims=True)
+    return out / np.maximum(lens, 1e-12)
+
+
+@hookimpl
+def taskgrasp_register_fusion() -> dict[str, type]:
+    """The Open3D TSDF baseline, as ``fusion: {name: tsdf}``."""
+    return {"tsdf": TsdfFusion}

@@ -1,0 +1,157 @@
+"""The Franka Hand: a parallel jaw closed along its single eigengrasp against a point cloud."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+
+from taskgrasp_core.geometry import invert, make_pose, transform_points
+from taskgrasp_core.hookspecs import hookimpl
+from taskgrasp_core.types import Box, Grasp, GripperSpec, SurfaceCloud
+
+Float = NDArray[np.float64]
+
+
+def box_corners(box: Box) -> Float:
+    """(8, 3) corners of an axis-aligned box."""
+    c = np.asarray(box.center)
+    h = np.asarray(box.half_extents)
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    return c + signs * h
+
+
+def points_in_box(points: Float, box: Box, margin_m: float = 0.0) -> NDArray[np.bool_]:
+    """Mask of ``points`` (N, 3), in the box's frame, inside ``box`` grown by ``margin_m``."""
+    c = np.asarray(box.center)
+    h = np.asarray(box.half_extents) + margin_m
+    return np.all(np.abs(points - c) <= h, axis=1)
+
+
+def finger_boxes(spec: GripperSpec, opening_m: float) -> tuple[Box, Box]:
+    """The two finger boxes in the TCP frame at an opening (distance between inner faces)."""
+    pad = spec.finger_pad
+    cx, cy, cz = pad.center
+    plus = Box((cx, cy + opening_m / 2.0, cz), pad.half_extents)
+    minus = Box((cx, -cy - opening_m / 2.0, cz), pad.half_extents)
+    return plus, minus
+
+
+def gripper_boxes(spec: GripperSpec, opening_m: float) -> tuple[Box, ...]:
+    """Every collision box of the gripper (palm and both fingers) in the TCP frame."""
+    return (*spec.palm_boxes_tcp, *finger_boxes(spec, opening_m))
+
+
+class PandaGripper:
+    """Closes the Panda's fingers symmetrically (the mimic joint is its one eigengrasp).
+
+    Closing against a cloud: of the cloud points inside the pads' sweep (the pad's x-z
+    footprint between the open fingers), the +y finger stops at the largest y and the -y
+    finger at the smallest; the object is taken to slide so that both touch, and the TCP is
+    re-centred between the contacts, as the arm's compliance does on the real robot.
+
+    Args:
+        max_force_n: grip force used by robot backends.
+        contact_band_m: cloud points within this distance of a finger's stopping plane form
+            its contact patch (mean position and normal).
+        collision_margin_m: cloud points this close to the palm or the open fingers' outer
+            volume count as a collision.
+        max_backoff_m: how far the open hand may slide back along its closing axis to get
+            the +y finger clear of the object before closing.
+    """
+
+    def __init__(
+        self,
+        *,
+        max_force_n: float = 70.0,
+        contact_band_m: float = 0.002,
+        collision_margin_m: float = 0.002,
+        max_backoff_m: float = 0.02,
+    ) -> None:
+        self.spec = panda_gripper_spec(max_force_n)
+        self.contact_band_m = contact_band_m
+        self.collision_margin_m = collision_margin_m
+        self.max_backoff_m = max_backoff_m
+
+    def close_on(
+        self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
+    ) -> Grasp | None:
+        """Close along the eigengrasp from fully open; None if it does not make two contacts,
+        or the open hand collides with the cloud.
+
+        ``T_world_gripper`` is the open hand's pose. If the +y finger would start inside the
+        object, the open hand first backs off along +y (at most ``max_backoff_m``), as the
+        arm does when it brings the open hand around an object.
+        """
+        spec = self.spec
+        T = np.asarray(T_world_gripper, dtype=np.float64)
+        p = transform_points(invert(T), cloud.points_world)
+        w_open = spec.max_width_m
+        pad = spec.finger_pad
+        hx, hy, hz = pad.half_extents
+        in_footprint = (np.abs(p[:, 0] - pad.center[0]) <= hx + self.collision_margin_m) & (
+            np.abs(p[:, 2] - pad.center[2]) <= hz + self.collision_margin_m
+        )
+        shift = self._backoff(p[in_footprint, 1], w_open / 2.0, 2.0 * hy)
+        if shift is None:
+            return None
+        p[:, 1] -= shift
+        T = T @ make_pose(t=(0.0, shift, 0.0))
+        for box in gripper_boxes(spec, w_open):
+            if np.any(points_in_box(p, box, self.collision_margin_m)):
+                return None
+        between = in_footprint & (np.abs(p[:, 1]) < w_open / 2.0)
+        if np.count_nonzero(between) < 2:
+            return None
+        y = p[between, 1]
+        y_max, y_min = float(y.max()), float(y.min())
+        width = y_max - y_min
+        if width < spec.min_width_m or width < 2 * self.contact_band_m:
+            return None
+        idx = np.flatnonzero(between)
+        plus = idx[y >= y_max - self.contact_band_m]
+        minus = idx[y <= y_min + self.contact_band_m]
+        mid = 0.5 * (y_max + y_min)
+        T_centered = T @ make_pose(t=(0.0, mid, 0.0))
+        y_world = T[:3, 1]
+        contacts = np.stack(
+            [cloud.points_world[plus].mean(axis=0), cloud.points_world[minus].mean(axis=0)]
+        )
+        normals = np.stack(
+            [
+                _unit(cloud.normals_world[plus].mean(axis=0)),
+                _unit(cloud.normals_world[minus].mean(axis=0)),
+            ]
+        )
+        # The +y finger presses toward -y, the -y finger toward +y.
+        directions = np.stack([-y_world, y_world])
+        return Grasp(T_centered, width, contacts, normals, directions)
+
+    def _backoff(self, y: Float, face_m: float, thickness_m: float) -> float | None:
+        """Smallest shift s in [0, max_backoff_m] that leaves no footprint point inside the +y
+        finger's volume [face + s, face + s + thickness] (grown by the margin)."""
+        m = self.collision_margin_m
+        ys = np.sort(y)
+
+        def clear(s: float) -> bool:
+            lo = np.searchsorted(ys, face_m + s - m, side="left")
+            hi = np.searchsorted(ys, face_m + s + thickness_m + m, side="right")
+            return bool(hi == lo)
+
+        if clear(0.0):
+            return 0.0
+        for s in ys - face_m + m + 1e-4:
+            if 0.0 < s <= self.max_backoff_m and clear(float(s)):
+                return float(s)
+        return None
+
+
+def _unit(v: Float) -> Float:
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-12 else np.array([0.0, 0.0, 1.0])
+
+
+@hookimpl
+def taskgrasp_register_grippers() -> dict[str, type]:
+    """The Franka Hand, as ``gripper: {name: panda}``."""
+    return {"panda": PandaGripper}

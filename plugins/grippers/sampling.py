@@ -1,0 +1,206 @@
+"""Sampling-based grasp generation (paper, Section III-D).
+
+45 seeds drawn on the cloud with probability T_i (uniform for the baseline), a finger placed
+against each seed opposing its normal, the gripper body above the object at 0 and +-20 degrees
+from the plane of the seed normal and world up (135 candidates), closed along the eigengrasp,
+filtered, scored; the best is refined locally in 3 iterations with offsets of 15 degrees and
+5 mm, halved each iteration.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from taskgrasp_core.errors import ConfigError, InputError
+from taskgrasp_core.geometry import make_pose, rotation_about
+from taskgrasp_core.hookspecs import hookimpl
+from taskgrasp_core.protocols import GripperModel
+from taskgrasp_core.types import Grasp, ScoredGrasp, SurfaceCloud
+
+Float = NDArray[np.float64]
+WORLD_UP = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class Generation:
+    """What a sampler produced: every scored candidate and the refined best (None if none)."""
+
+    candidates: tuple[ScoredGrasp, ...]
+    best: ScoredGrasp | None
+    n_seeds: int
+    n_closed: int
+
+
+def seed_frame(point: Float, normal: Float, tilt_rad: float, up: Float = WORLD_UP) -> Float:
+    """TCP axes at ``point`` for a finger against it and the gripper body above the object.
+
+    y (closing axis of the +y finger) = the outward normal, so the finger presses against the
+    surface; z (approach) is the downward direction projected into the plane normal to y, then
+    tilted by ``tilt_rad`` about y. A near-vertical normal has no such projection; the approach
+    then comes horizontally from the robot side (toward +x).
+    """
+    y = normal / np.linalg.norm(normal)
+    down = -up - np.dot(-up, y) * y
+    if np.linalg.norm(down) < 0.2:
+        down = np.array([1.0, 0.0, 0.0]) - np.dot((1.0, 0.0, 0.0), y) * y
+    z = down / np.linalg.norm(down)
+    z = rotation_about(y, tilt_rad) @ z
+    x = np.cross(y, z)
+    return make_pose(np.column_stack([x, y, z]), point)
+
+
+class SeedSampler:
+    """The paper's sampler: seeds on the cloud x rotations, closing, filtering, refinement.
+
+    Args:
+        n_seeds: seeds drawn on the cloud (45).
+        rotations_deg: tilts of the approach about the closing axis ([0, 20, -20]).
+        refine_iterations: local refinement iterations of the best candidate (3).
+        refine_angle_deg: initial rotation offset of the refinement (15).
+        refine_offset_m: initial translation offset of the refinement (0.005).
+        seed_with_replacement: draw seeds with replacement (False: 45 distinct points).
+        finger_clearance_m: gap between the open finger and its seed before closing; must
+            exceed the gripper's collision margin.
+    """
+
+    def __init__(
+        self,
+        *,
+        n_seeds: int = 45,
+        rotations_deg: Sequence[float] = (0.0, 20.0, -20.0),
+        refine_iterations: int = 3,
+        refine_angle_deg: float = 15.0,
+        refine_offset_m: float = 0.005,
+        seed_with_replacement: bool = False,
+        finger_clearance_m: float = 0.004,
+    ) -> None:
+        if n_seeds < 1:
+            raise ConfigError(f"sampling.n_seeds: expected >= 1, got {n_seeds}")
+        if refine_iterations < 0:
+            raise ConfigError(f"sampling.refine_iterations: expected >= 0, got {refine_iterations}")
+        self.n_seeds = n_seeds
+        self.rotations_rad = tuple(math.radians(a) for a in rotations_deg)
+        self.refine_iterations = refine_iterations
+        self.refine_angle_rad = math.radians(refine_angle_deg)
+        self.refine_offset_m = refine_offset_m
+        self.seed_with_replacement = seed_with_replacement
+        self.finger_clearance_m = finger_clearance_m
+
+    def draw_seeds(
+        self, cloud: SurfaceCloud, seed_weights: Float | None, rng: np.random.Generator
+    ) -> NDArray[np.int64]:
+        """Indices of seed points drawn with probability proportional to ``seed_weights``
+        (T_i); uniform when None or all zero."""
+        n = len(cloud)
+        if n == 0:
+            raise InputError("sampling: the cloud is empty")
+        p = None
+        if seed_weights is not None:
+            w = np.asarray(seed_weights, dtype=np.float64)
+            if w.shape != (n,) or np.any(w < 0) or not np.all(np.isfinite(w)):
+                raise InputError(
+                    f"sampling: seed weights must be ({n},) finite and >= 0, got {w.shape}"
+                )
+            if w.sum() > 0:
+                p = w / w.sum()
+        replace = self.seed_with_replacement or self.n_seeds > n
+        if p is not None and not replace:
+            replace = np.count_nonzero(p) < self.n_seeds
+        return rng.choice(n, size=self.n_seeds, replace=replace, p=p).astype(np.int64)
+
+    def generate(
+        self,
+        cloud: SurfaceCloud,
+        gripper: GripperModel,
+        support_z_m: float,
+        seed_weights: Float | None,
+        score: Callable[[Grasp], ScoredGrasp],
+        accept: Callable[[Grasp], bool],
+        rng: np.random.Generator,
+    ) -> Generation:
+        """Sample, close, filter and score candidates; refine the best."""
+        seeds = self.draw_seeds(cloud, seed_weights, rng)
+        scored: list[ScoredGrasp] = []
+        closed = 0
+        for s in seeds:
+            for tilt in self.rotations_rad:
+                T = seed_frame(cloud.points_world[s], cloud.normals_world[s], tilt)
+                # Open +y finger just outside the seed, pressing along -normal.
+                half = gripper.spec.max_width_m / 2.0 - self.finger_clearance_m
+                T = T @ make_pose(t=(0.0, -half, 0.0))
+                g = gripper.close_on(cloud, T, support_z_m)
+                if g is None:
+                    continue
+                closed += 1
+                g = Grasp(
+                    g.T_world_gripper,
+                    g.width_m,
+                    g.contacts_world,
+                    g.contact_normals_world,
+                    g.finger_directions_world,
+                    int(s),
+                )
+                if accept(g):
+                    scored.append(score(g))
+        scored.sort(key=lambda c: c.total, reverse=True)
+        best = (
+            self.refine(scored[0], cloud, gripper, support_z_m, score, accept) if scored else None
+        )
+        return Generation(tuple(scored), best, len(seeds), closed)
+
+    def refine(
+        self,
+        start: ScoredGrasp,
+        cloud: SurfaceCloud,
+        gripper: GripperModel,
+        support_z_m: float,
+        score: Callable[[Grasp], ScoredGrasp],
+        accept: Callable[[Grasp], bool],
+    ) -> ScoredGrasp:
+        """Local search around ``start``: rotations about the TCP axes and translations along
+        x and z by the current offsets; keep the best; halve the offsets each iteration."""
+        best = start
+        angle, offset = self.refine_angle_rad, self.refine_offset_m
+        for _ in range(self.refine_iterations):
+            T0 = best.grasp.T_world_gripper
+            for delta in _perturbations(angle, offset):
+                # Re-open around the perturbed pose and close again.
+                T = T0 @ delta
+                g = gripper.close_on(cloud, T, support_z_m)
+                if g is None or not accept(g):
+                    continue
+                g = Grasp(
+                    g.T_world_gripper,
+                    g.width_m,
+                    g.contacts_world,
+                    g.contact_normals_world,
+                    g.finger_directions_world,
+                    best.grasp.seed_index,
+                )
+                cand = score(g)
+                if cand.total > best.total:
+                    best = cand
+            angle, offset = angle / 2.0, offset / 2.0
+        return best
+
+
+def _perturbations(angle_rad: float, offset_m: float) -> list[Float]:
+    out = []
+    for axis in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)):
+        for sign in (1.0, -1.0):
+            out.append(make_pose(rotation_about(axis, sign * angle_rad)))
+    for axis in ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0)):
+        for sign in (1.0, -1.0):
+            out.append(make_pose(t=sign * offset_m * np.asarray(axis)))
+    return out
+
+
+@hookimpl
+def taskgrasp_register_samplers() -> dict[str, type]:
+    """The paper's seed sampler, as ``sampling: {name: seeds}``."""
+    return {"seeds": SeedSampler}

@@ -1,0 +1,292 @@
+"""Structured-config schemas, the default selection, and unpacking configs into typed settings.
+
+The schemas of core sections are derived from the frozen dataclasses that the code uses
+(:class:`~taskgrasp_core.cameras.CameraRig`, :class:`~taskgrasp_core.types.ExecutionProtocol`,
+:class:`~taskgrasp_core.types.SceneLayout`), so a default lives in one place. Provider groups
+(``sim``, ``gripper``, ``fusion``, ``keypoints``, ``sampling``) are open mappings whose keys
+are validated against the selected plugin factory's signature when the trial is built.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from taskgrasp_core.cameras import CameraRig
+from taskgrasp_core.errors import ConfigError
+from taskgrasp_core.types import ExecutionProtocol, SceneLayout
+
+# Provider groups the console script fills in when the user chose none (see DESIGN.md: they
+# cannot be in the defaults list and still be selectable with "+group=option").
+DEFAULT_SELECTION: Mapping[str, str] = {"gripper": "panda", "sim": "mujoco"}
+PROVIDER_GROUPS: tuple[str, ...] = ("sim", "gripper", "fusion", "keypoints", "sampling")
+
+
+def _omegaconf_type(hint: Any) -> Any:
+    """Map a type hint to one OmegaConf accepts (tuples -> lists, Literal -> its base)."""
+    origin = typing.get_origin(hint)
+    if origin is tuple:
+        args = [a for a in typing.get_args(hint) if a is not Ellipsis]
+        return list[_omegaconf_type(args[0])] if args else list[Any]  # type: ignore[misc]
+    if origin is typing.Literal:
+        return type(typing.get_args(hint)[0])
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        return Optional[_omegaconf_type(args[0])] if len(args) == 1 else Any  # noqa: UP045
+    return hint
+
+
+def schema_of(cls: type, name: str) -> type:
+    """A mutable dataclass with the fields, types and defaults of frozen dataclass ``cls``."""
+    hints = typing.get_type_hints(cls)
+    specs = []
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+            value = list(default) if isinstance(default, tuple) else default
+            fld = (
+                field(default_factory=lambda v=value: v)  # type: ignore[misc]
+                if isinstance(value, list)
+                else field(default=value)
+            )
+        elif f.default_factory is not dataclasses.MISSING:
+            fld = field(default_factory=f.default_factory)
+        else:
+            fld = field(default=MISSING)
+        specs.append((f.name, _omegaconf_type(hints[f.name]), fld))
+    return dataclasses.make_dataclass(name, specs)
+
+
+CamerasConf = schema_of(CameraRig, "CamerasConf")
+ExecutionConf = schema_of(ExecutionProtocol, "ExecutionConf")
+LayoutConf = schema_of(SceneLayout, "LayoutConf")
+
+
+@dataclass
+class ObjectConf:
+    """Which object, and how its pose and scale are randomised per trial.
+
+    ``name`` is a registered object class (or ``mesh`` for an external spec); ``instance``
+    and ``seed`` choose the instance; ``scale_range`` and ``yaw_range_deg`` are sampled
+    uniformly with the trial seed; ``xy_jitter_m`` shifts the object on the tray.
+    """
+
+    name: str = MISSING
+    instance: str = "canonical_0"
+    seed: int = 0
+    scale_range: list[float] = field(default_factory=lambda: [1.0, 1.0])
+    yaw_range_deg: list[float] = field(default_factory=lambda: [-180.0, 180.0])
+    xy_jitter_m: float = 0.03
+    spec: Optional[str] = None  # noqa: UP045 - OmegaConf reads typing.Optional
+
+
+@dataclass
+class TaskConf:
+    """The task the grasp is for: ``handover``, ``tool_use`` or ``pour``."""
+
+    name: str = MISSING
+
+
+@dataclass
+class ConstraintsConf:
+    """Criterion weights of eq. 2 (normalised to sum 1) and each criterion's settings."""
+
+    name: str = MISSING
+    weights: dict[str, float] = field(default_factory=dict)
+    criteria: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class OutputConf:
+    """What a trial writes besides result.json."""
+
+    cloud_ply: bool = True
+    scene_png: bool = True
+    views_png: bool = False
+
+
+@dataclass
+class RootConf:
+    """The whole trial configuration."""
+
+    seed: int = 0
+    object: ObjectConf = field(default_factory=ObjectConf)
+    task: TaskConf = field(default_factory=TaskConf)
+    constraints: ConstraintsConf = field(default_factory=ConstraintsConf)
+    cameras: Any = field(default_factory=CamerasConf)
+    execution: Any = field(default_factory=ExecutionConf)
+    layout: Any = field(default_factory=LayoutConf)
+    output: OutputConf = field(default_factory=OutputConf)
+    sim: Any = None
+    gripper: Any = None
+    fusion: Any = None
+    keypoints: Any = None
+    sampling: Any = None
+
+
+def register_schemas() -> None:
+    """Store the root schema in Hydra's ConfigStore (idempotent)."""
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    cs.store(name="taskgrasp_schema", node=RootConf)
+
+
+def with_default_selection(overrides: Sequence[str]) -> list[str]:
+    """Append ``+gripper=panda`` / ``+sim=mujoco`` unless the overrides select that group.
+
+    A selection is an override whose key, without ``+``/``++``/``~``, is the group name.
+    """
+    out = list(overrides)
+    chosen = set()
+    for o in overrides:
+        key = o.split("=", 1)[0].lstrip("+~")
+        chosen.add(key)
+    for group, option in DEFAULT_SELECTION.items():
+        if group not in chosen:
+            out.append(f"+{group}={option}")
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Unpacking at the edge
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ProviderChoice:
+    """A provider group resolved to its plugin name and plain settings."""
+
+    group: str
+    name: str
+    settings: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class ObjectChoice:
+    """The object part of the config, unpacked."""
+
+    name: str
+    instance: str
+    seed: int
+    scale_range: tuple[float, float]
+    yaw_range_deg: tuple[float, float]
+    xy_jitter_m: float
+    spec: str | None
+
+
+@dataclass(frozen=True)
+class TrialSettings:
+    """Everything a trial needs, as typed values; built from a config by :func:`unpack`."""
+
+    seed: int
+    object: ObjectChoice
+    task: str
+    weights: Mapping[str, float]
+    criteria_settings: Mapping[str, Mapping[str, Any]]
+    filters: tuple[str, ...]
+    sim: ProviderChoice
+    gripper: ProviderChoice
+    fusion: ProviderChoice
+    keypoints: ProviderChoice
+    sampling: ProviderChoice
+    rig: CameraRig
+    protocol: ExecutionProtocol
+    layout: SceneLayout
+    output: OutputConf
+    config: Mapping[str, Any]
+
+
+def _plain(node: Any, key: str) -> dict[str, Any]:
+    """A config node as a plain dict with string keys (``{}`` for None)."""
+    data = OmegaConf.to_container(node, resolve=True) if node is not None else {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{key}: expected a mapping, got {data!r}")
+    return {str(k): v for k, v in data.items()}
+
+
+def _provider(cfg: DictConfig, group: str) -> ProviderChoice:
+    node = cfg.get(group)
+    if node is None:
+        raise ConfigError(
+            f"{group}: no {group} selected; choose one with +{group}=<option> "
+            f"(default {DEFAULT_SELECTION.get(group, 'none')})"
+        )
+    data = _plain(node, group)
+    if "name" not in data:
+        raise ConfigError(f"{group}: expected a mapping with a 'name' key, got {data!r}")
+    name = data.pop("name")
+    if group == "sampling":
+        data.pop("filters", None)  # core-level: the filters every candidate must pass
+    return ProviderChoice(group, str(name), data)
+
+
+def _pair(value: Any, key: str) -> tuple[float, float]:
+    if not isinstance(value, Sequence) or len(value) != 2:
+        raise ConfigError(f"{key}: expected [low, high], got {value!r}")
+    lo, hi = float(value[0]), float(value[1])
+    if lo > hi:
+        raise ConfigError(f"{key}: low {lo} is above high {hi}")
+    return lo, hi
+
+
+def _build(cls: type, node: Any, key: str) -> Any:
+    data = _plain(node, key)
+    valid = {f.name for f in dataclasses.fields(cls)}
+    for k in data:
+        if k not in valid:
+            raise ConfigError(f"{key}.{k}: unknown key; valid keys: {sorted(valid)}")
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for k, v in data.items():
+        if typing.get_origin(hints[k]) is tuple and isinstance(v, list):
+            v = tuple(v)
+        kwargs[k] = v
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise ConfigError(f"{key}: {exc}") from exc
+
+
+def unpack(cfg: DictConfig) -> TrialSettings:
+    """Turn a composed config into :class:`TrialSettings`, naming the key of any bad value."""
+    o = cfg.object
+    obj = ObjectChoice(
+        name=str(o.name),
+        instance=str(o.instance),
+        seed=int(o.seed),
+        scale_range=_pair(o.scale_range, "object.scale_range"),
+        yaw_range_deg=_pair(o.yaw_range_deg, "object.yaw_range_deg"),
+        xy_jitter_m=float(o.xy_jitter_m),
+        spec=None if o.spec is None else str(o.spec),
+    )
+    if obj.scale_range[0] <= 0:
+        raise ConfigError(f"object.scale_range: scales must be positive, got {obj.scale_range}")
+    sampling = cfg.get("sampling")
+    filters = tuple(sampling.get("filters", ())) if sampling is not None else ()
+    criteria_settings = _plain(cfg.constraints.criteria, "constraints.criteria")
+    weights = _plain(cfg.constraints.weights, "constraints.weights")
+    return TrialSettings(
+        seed=int(cfg.seed),
+        object=obj,
+        task=str(cfg.task.name),
+        weights=weights,
+        criteria_settings={k: dict(v or {}) for k, v in criteria_settings.items()},
+        filters=tuple(str(f) for f in filters),
+        sim=_provider(cfg, "sim"),
+        gripper=_provider(cfg, "gripper"),
+        fusion=_provider(cfg, "fusion"),
+        keypoints=_provider(cfg, "keypoints"),
+        sampling=_provider(cfg, "sampling"),
+        rig=_build(CameraRig, cfg.cameras, "cameras"),
+        protocol=_build(ExecutionProtocol, cfg.execution, "execution"),
+        layout=_build(SceneLayout, cfg.layout, "layout"),
+        output=OutputConf(**_plain(cfg.output, "output")),
+        config=_plain(cfg, "config"),
+    )

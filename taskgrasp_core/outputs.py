@@ -1,0 +1,286 @@
+"""Built-in trial observers: result.json, cloud.ply (coloured by score) and scene.png.
+
+Registered through the same entry-point group as every other plugin, so a user can block or
+replace them. ``RESULT_SCHEMA_VERSION`` changes whenever a key of result.json changes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from taskgrasp_core.geometry import invert, transform_points
+from taskgrasp_core.hookspecs import hookimpl
+from taskgrasp_core.pipeline import TrialRecord
+from taskgrasp_core.types import CameraSpec, Grasp, ScoredGrasp
+
+RESULT_SCHEMA_VERSION = 1
+# The paper's symbols for the built-in criteria names.
+PAPER_SYMBOLS = {"contact_angle": "P1", "surface_quality": "P2", "task": "P3"}
+
+
+def _list(a: Any) -> Any:
+    return None if a is None else np.asarray(a, dtype=np.float64).round(6).tolist()
+
+
+def _score(sg: ScoredGrasp | None) -> dict[str, Any] | None:
+    if sg is None:
+        return None
+    out: dict[str, Any] = {"P1": None, "P2": None, "P3": None}
+    for name, value in sg.terms.items():
+        if name in PAPER_SYMBOLS:
+            out[PAPER_SYMBOLS[name]] = value
+    out["total"] = sg.total
+    out["by_criterion"] = dict(sg.terms)
+    return out
+
+
+def _grasp(g: Grasp | None) -> dict[str, Any] | None:
+    if g is None:
+        return None
+    return {
+        "T_world_gripper": _list(g.T_world_gripper),
+        "width_m": round(g.width_m, 6),
+        "contacts_world": _list(g.contacts_world),
+        "contact_normals_world": _list(g.contact_normals_world),
+        "finger_directions_world": _list(g.finger_directions_world),
+        "seed_index": g.seed_index,
+    }
+
+
+def result_dict(record: TrialRecord) -> dict[str, Any]:
+    """The content of result.json (see docs/results.md for every key)."""
+    s = record.settings
+    obj = record.object
+    ex = record.execution
+    suit = record.suitability
+    return {
+        "schema_version": RESULT_SCHEMA_VERSION,
+        "status": record.status,
+        "error": record.error,
+        "error_stage": record.error_stage,
+        "object": {
+            "class": obj.class_name if obj else s.object.name,
+            "instance": obj.instance if obj else s.object.instance,
+            "scale": record.scale,
+            "T_world_obj_initial": _list(record.T_world_obj_initial),
+            "T_world_obj_rest": None if record.scene is None else _list(record.scene.T_world_obj),
+        },
+        "task": s.task,
+        "sim": s.sim.name,
+        "gripper": s.gripper.name,
+        "fusion": s.fusion.name,
+        "keypoints_detector": s.keypoints.name,
+        "seed": s.seed,
+        "grasp": _grasp(record.best.grasp if record.best else None),
+        "score": _score(record.best),
+        "candidates": {
+            "seeds": record.n_seeds,
+            "closed": record.n_closed,
+            "accepted": len(record.candidates),
+        },
+        "execution": None
+        if ex is None
+        else {
+            "stable": ex.stable,
+            "final_height_m": round(ex.final_height_m, 6),
+            "failed": ex.failed,
+            "reason": ex.reason,
+            "finger_contacts_obj": _list(ex.finger_contacts_obj),
+            "phase_times_s": dict(ex.phase_times_s),
+        },
+        "task_suitable": None if suit is None else bool(suit.suitable),
+        "suitability": None
+        if suit is None
+        else {"reason": suit.reason, "contact_parts": list(suit.contact_parts)},
+        "keypoints": None
+        if record.keypoints is None
+        else {
+            n: _list(p)
+            for n, p in zip(record.keypoints.names, record.keypoints.positions_world, strict=True)
+        },
+        "cloud_points": 0 if record.cloud is None else len(record.cloud),
+        "timings_s": {k: round(v, 4) for k, v in record.timings_s.items()},
+        "config": s.config,
+    }
+
+
+def point_scores(record: TrialRecord) -> NDArray[np.float64]:
+    """Per-point colour value: the best total score of candidates seeded at each point,
+    spread to neighbours within 1 cm; 0 elsewhere."""
+    assert record.cloud is not None
+    pts = record.cloud.points_world
+    values = np.zeros(len(pts))
+    for c in record.candidates:
+        i = c.grasp.seed_index
+        if 0 <= i < len(pts):
+            values[i] = max(values[i], c.total)
+    seeded = np.flatnonzero(values > 0)
+    if len(seeded):
+        from scipy.spatial import cKDTree
+
+        d, j = cKDTree(pts[seeded]).query(pts, distance_upper_bound=0.01)
+        near = np.isfinite(d)
+        values[near] = np.maximum(values[near], values[seeded[j[near]]])
+    return values
+
+
+def write_ply(
+    path: Path,
+    points: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    colours: NDArray[np.uint8],
+    scalar: NDArray[np.float64],
+) -> None:
+    """ASCII PLY with positions, normals, RGB and a per-vertex ``score`` property."""
+    header = "\n".join(
+        [
+            "ply",
+            "format ascii 1.0",
+            f"element vertex {len(points)}",
+            "property float x",
+            "property float y",
+            "property float z",
+            "property float nx",
+            "property float ny",
+            "property float nz",
+            "property uchar red",
+            "property uchar green",
+            "property uchar blue",
+            "property float score",
+            "end_header",
+        ]
+    )
+    rows = [
+        f"{p[0]:.6f} {p[1]:.6f} {p[2]:.6f} {n[0]:.4f} {n[1]:.4f} {n[2]:.4f} "
+        f"{c[0]} {c[1]} {c[2]} {s:.4f}"
+        for p, n, c, s in zip(points, normals, colours, scalar, strict=True)
+    ]
+    path.write_text(header + "\n" + "\n".join(rows) + "\n")
+
+
+def colormap(values: NDArray[np.float64]) -> NDArray[np.uint8]:
+    """Blue (0) to red (1) through green, as (N, 3) uint8 RGB."""
+    v = np.clip(np.asarray(values, dtype=np.float64), 0.0, 1.0)
+    r = np.clip(2 * v - 1, 0, 1)
+    g = 1 - np.abs(2 * v - 1)
+    b = np.clip(1 - 2 * v, 0, 1)
+    return (np.stack([r, g, b], axis=1) * 255).round().astype(np.uint8)
+
+
+def project(camera: CameraSpec, points_world: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Pixel coordinates (N, 2) of world points; NaN behind the camera."""
+    p = transform_points(invert(camera.T_world_cam), points_world)
+    K = camera.intrinsics.K
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = (p @ K.T)[:, :2] / p[:, 2:3]
+    uv[p[:, 2] <= 1e-6] = np.nan
+    return uv
+
+
+def draw_grasp(
+    image: NDArray[np.uint8], camera: CameraSpec, record: TrialRecord
+) -> NDArray[np.uint8]:
+    """Draw the chosen grasp (fingers, palm line, approach) and keypoints on ``image``."""
+    import cv2
+
+    img = np.ascontiguousarray(image[:, :, ::-1])  # RGB -> BGR for OpenCV
+    if record.keypoints is not None:
+        for uv in project(camera, record.keypoints.positions_world):
+            if np.all(np.isfinite(uv)):
+                cv2.circle(img, (int(uv[0]), int(uv[1])), 5, (0, 200, 0), -1)
+    if record.best is not None:
+        g = record.best.grasp
+        T = g.T_world_gripper
+        w = g.width_m / 2.0
+        pts_tcp = np.array(
+            [
+                [0, w, 0.009],
+                [0, w, -0.045],
+                [0, -w, 0.009],
+                [0, -w, -0.045],
+                [0, w, -0.045],
+                [0, -w, -0.045],
+                [0, 0, -0.045],
+                [0, 0, -0.12],
+            ]
+        )
+        uv = project(camera, transform_points(T, pts_tcp))
+        for a, b in ((0, 1), (2, 3), (4, 5), (6, 7)):
+            if np.all(np.isfinite(uv[[a, b]])):
+                cv2.line(
+                    img,
+                    tuple(int(x) for x in uv[a]),
+                    tuple(int(x) for x in uv[b]),
+                    (0, 0, 255),
+                    3,
+                    cv2.LINE_AA,
+                )
+        for c in project(camera, g.contacts_world):
+            if np.all(np.isfinite(c)):
+                cv2.circle(img, (int(c[0]), int(c[1])), 5, (255, 0, 255), -1)
+    return img[:, :, ::-1]
+
+
+def scene_picture(record: TrialRecord) -> NDArray[np.uint8] | None:
+    """The overview before execution with the planned grasp, beside the scene after the hold."""
+    import cv2
+
+    if record.overview_before is None or record.overview_camera is None:
+        return None
+    left = draw_grasp(record.overview_before, record.overview_camera, record)
+    panels = [left]
+    if record.overview_after is not None:
+        panels.append(np.asarray(record.overview_after))
+    img = np.ascontiguousarray(np.concatenate(panels, axis=1)[:, :, ::-1])
+    ex = record.execution
+    text = f"{record.settings.object.name} / {record.settings.task} / {record.settings.sim.name}"
+    if record.best is not None:
+        text += f"  score {record.best.total:.2f}"
+    if ex is not None:
+        text += f"  {'STABLE' if ex.stable else 'NOT STABLE'} ({ex.reason})"
+    elif record.status != "ok":
+        text += f"  {record.status}"
+    cv2.putText(img, text, (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 2, cv2.LINE_AA)
+    return img[:, :, ::-1]
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return str(value)
+
+
+@hookimpl
+def taskgrasp_trial_finished(record: TrialRecord, run_dir: Path) -> None:
+    """Write result.json first (it must survive a failing picture), then PLY and PNG."""
+    import cv2
+
+    result = json.dumps(result_dict(record), indent=2, default=_json_default)
+    (run_dir / "result.json").write_text(result)
+    out = record.settings.output
+    if out.cloud_ply and record.cloud is not None and len(record.cloud):
+        scores = point_scores(record)
+        write_ply(
+            run_dir / "cloud.ply",
+            record.cloud.points_world,
+            record.cloud.normals_world,
+            colormap(scores),
+            scores,
+        )
+    if out.scene_png:
+        img = scene_picture(record)
+        if img is not None:
+            cv2.imwrite(str(run_dir / "scene.png"), img[:, :, ::-1])
+    if out.views_png:
+        for v in record.views:
+            cv2.imwrite(str(run_dir / f"{v.camera.name}_rgb.png"), v.rgb[:, :, ::-1])
