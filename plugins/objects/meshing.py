@@ -304,7 +304,7 @@ class PartSolid:
 def _rest_rotation(V: Float, com: Float, down: Float, max_tilt_deg: float) -> Float:
     """Rotation that puts the stable hull facet nearest to ``down`` onto the plane z = const.
 
-    A facet is stable if the COM projects inside it (1 mm margin, or 20 % of its size). Among
+    A facet is stable if the COM projects inside its support polygon (1 mm margin, or 20 % of its size). Among
     stable facets whose outward normal is within ``max_tilt_deg`` of ``down``, the one closest
     to ``down`` wins.
     """
@@ -323,7 +323,11 @@ def _rest_rotation(V: Float, com: Float, down: Float, max_tilt_deg: float) -> Fl
         ang = float(np.degrees(np.arccos(np.clip(n @ d, -1, 1))))
         if ang > max_tilt_deg:
             continue
-        pts = V[np.unique(hull.simplices[rows])]
+        # support polygon: every hull vertex within 0.3 mm of the plane (a tessellated curved
+        # surface touches the plane at several nearly coplanar facets)
+        off = offsets[rows].mean()
+        hv = V[hull.vertices]
+        pts = hv[hv @ n + off > -3e-4]
         # 2D frame in the facet plane
         u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
         u /= np.linalg.norm(u)
