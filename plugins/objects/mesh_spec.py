@@ -258,8 +258,9 @@ def load_spec(path: str | os.PathLike[str]) -> dict[str, Any]:
             s = reg["sphere"]
             if not isinstance(s, dict):
                 raise _err(spec, f"{key}.sphere: expected a mapping with center, radius")
-            regions.append((reg["part"], "sphere", _vec(spec, s.get("center"), f"{key}.sphere.center"),
-                            _number(spec, s.get("radius"), f"{key}.sphere.radius")))  # fmt: skip
+            centre = _vec(spec, s.get("center"), f"{key}.sphere.center")
+            radius = _number(spec, s.get("radius"), f"{key}.sphere.radius")
+            regions.append((reg["part"], "sphere", centre, radius))
         else:
             raise _err(spec, f"{key}: expected 'box' or 'sphere'")
     out["default_part"] = parts["default"]

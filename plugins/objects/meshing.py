@@ -304,9 +304,9 @@ class PartSolid:
 def _rest_rotation(V: Float, com: Float, down: Float, max_tilt_deg: float) -> Float:
     """Rotation that puts the stable hull facet nearest to ``down`` onto the plane z = const.
 
-    A facet is stable if the COM projects inside its support polygon (1 mm margin, or 20 % of its size). Among
-    stable facets whose outward normal is within ``max_tilt_deg`` of ``down``, the one closest
-    to ``down`` wins.
+    A facet is stable if the COM projects inside its support polygon (1 mm margin, or 20 %
+    of its size). Among stable facets whose outward normal is within ``max_tilt_deg`` of
+    ``down``, the one closest to ``down`` wins.
     """
     hull = ConvexHull(V)
     eq = hull.equations  # n . x + d = 0, n outward
