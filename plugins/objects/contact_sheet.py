@@ -96,6 +96,9 @@ def render_object(
     cam.lookat[:] = centre
     cam.distance = 1.35 * extent / (2 * np.tan(np.radians(model.vis.global_.fovy) / 2))
     cam.azimuth = azimuth_deg - 90.0
+    if obj.class_name == "cup":  # show the handle from the side, whichever way it points
+        hx, hy = obj.keypoint("handle")[:2] - obj.keypoint("bottom")[:2]
+        cam.azimuth = float(np.degrees(np.arctan2(hy, hx))) - 145.0
     cam.elevation = -elevation_deg
     with mujoco.Renderer(model, size_px, size_px) as renderer:
         renderer.update_scene(data, camera=cam)
