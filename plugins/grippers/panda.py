@@ -117,10 +117,12 @@ class PandaGripper:
         contacts = np.stack(
             [cloud.points_world[plus].mean(axis=0), cloud.points_world[minus].mean(axis=0)]
         )
+        # Median, not mean: the patch of a pad on a face also catches edge points, whose
+        # normals belong to the neighbouring faces.
         normals = np.stack(
             [
-                _unit(cloud.normals_world[plus].mean(axis=0)),
-                _unit(cloud.normals_world[minus].mean(axis=0)),
+                _unit(np.median(cloud.normals_world[plus], axis=0)),
+                _unit(np.median(cloud.normals_world[minus], axis=0)),
             ]
         )
         # The +y finger presses toward -y, the -y finger toward +y.

@@ -95,3 +95,13 @@ def generated_classes() -> dict[str, Callable[..., ObjectModel]]:
 def taskgrasp_register_objects() -> Mapping[str, Factory]:
     """``{class_name: factory}`` for every built-in class and ``"mesh"`` (external meshes)."""
     return {**generated_classes(), "mesh": load_mesh_object}
+
+
+@hookimpl
+def taskgrasp_judge_suitability(obj: ObjectModel, task: str, contacts_obj: Any) -> Any:
+    """Judge from part labels; None for a class or task without a suitability table."""
+    from taskgrasp_plugins.objects.suitability import judge_suitability, valid_tasks
+
+    if task not in valid_tasks(obj.class_name):
+        return None
+    return judge_suitability(obj, task, contacts_obj)

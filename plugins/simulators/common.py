@@ -49,7 +49,9 @@ class HandWaypoints:
     lifted: Float
 
 
-def hand_waypoints(grasp: Grasp, gripper: GripperSpec, protocol: ExecutionProtocol) -> HandWaypoints:
+def hand_waypoints(
+    grasp: Grasp, gripper: GripperSpec, protocol: ExecutionProtocol
+) -> HandWaypoints:
     """Pre-grasp ``pregrasp_offset_m`` back along the approach axis, the grasp, and the lift.
 
     The lift raises the grasp pose by ``lift_height_m`` along world z, keeping orientation.

@@ -1,0 +1,125 @@
+"""Composition of every config group, the default selection, and errors for bad configs."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import pytest
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+from omegaconf.errors import ConfigKeyError, ValidationError
+
+from taskgrasp_core.config import unpack, with_default_selection
+from taskgrasp_core.errors import ConfigError
+from taskgrasp_core.plugins import load_registry
+
+CONF = Path(str(resources.files("taskgrasp_conf")))
+GROUPS = sorted(p.name for p in CONF.iterdir() if p.is_dir() and not p.name.startswith("_"))
+
+
+def test_default_selection_is_appended_only_when_missing():
+    assert with_default_selection(["task=pour"]) == ["task=pour", "+gripper=panda", "+sim=mujoco"]
+    assert with_default_selection(["+sim=pybullet"]) == ["+sim=pybullet", "+gripper=panda"]
+    assert with_default_selection(["sim.timestep_s=0.001"])[-1] == "+sim=mujoco"
+
+
+def test_card_command_equals_bare_default(compose):
+    card = compose("+gripper=panda", "+sim=mujoco", "task=handover")
+    bare = compose()
+    assert OmegaConf.to_container(card) == OmegaConf.to_container(bare)
+    assert card.sim.name == "mujoco" and card.gripper.name == "panda"
+
+
+def test_other_simulator_leaves_no_default_keys_behind(compose):
+    mj = compose()
+    pb = compose("+sim=pybullet")
+    assert pb.sim.name == "pybullet"
+    expected = OmegaConf.load(CONF / "sim" / "pybullet.yaml")
+    assert set(pb.sim.keys()) == set(expected.keys())
+    assert set(mj.sim.keys()) != set(pb.sim.keys())
+
+
+@pytest.mark.parametrize("group", GROUPS)
+def test_every_option_of_every_group_composes_and_unpacks(compose, group):
+    registry, _ = load_registry()
+    for option in sorted(p.stem for p in (CONF / group).glob("*.yaml")):
+        prefix = "+" if group in ("sim", "gripper", "experiment") else ""
+        overrides = [f"{prefix}{group}={option}"]
+        if group == "object" and option == "mesh":
+            overrides.append("object.spec=some/spec.yaml")
+        cfg = compose(*overrides)
+        settings = unpack(cfg)
+        # Provider settings must match the selected plugin's factory signature.
+        for choice, kind in (
+            (settings.sim, "simulators"),
+            (settings.gripper, "grippers"),
+            (settings.fusion, "fusion"),
+            (settings.keypoints, "keypoints"),
+            (settings.sampling, "samplers"),
+        ):
+            from taskgrasp_core.plugins import check_settings
+
+            factory = registry.factory(kind, choice.name, choice.group)
+            check_settings(factory, choice.settings, choice.group)
+        if group == "object":
+            assert settings.object.name in registry.names("objects")
+
+
+def test_unknown_key_names_the_key(compose):
+    with pytest.raises(ConfigCompositionException) as exc:
+        compose("cameras.n_viewz=3")
+    assert "n_viewz" in str(exc.value.__cause__ or exc.value)
+
+
+def test_wrong_type_names_the_key(compose):
+    with pytest.raises(ConfigCompositionException) as exc:
+        compose("cameras.n_views=four")
+    cause = exc.value.__cause__
+    assert isinstance(cause, ValidationError | ConfigKeyError)
+    assert "cameras.n_views" in str(cause)
+
+
+def test_unknown_option_lists_valid_choices(compose):
+    with pytest.raises(ConfigCompositionException) as exc:
+        compose("+sim=gazebo")
+    msg = str(exc.value)
+    assert "gazebo" in msg and "mujoco" in msg and "pybullet" in msg
+
+
+def test_unknown_plugin_name_lists_registered(compose):
+    cfg = compose("fusion.name=kinectfusion")
+    settings = unpack(cfg)
+    registry, _ = load_registry()
+    with pytest.raises(ConfigError, match=r"fusion: unknown fusion plugin 'kinectfusion'.*tsdf"):
+        registry.create("fusion", settings.fusion.name, settings.fusion.settings, "fusion")
+
+
+def test_unknown_plugin_setting_names_key_and_valid_ones(compose):
+    cfg = compose("+fusion.voxel_size_mm=2")
+    settings = unpack(cfg)
+    registry, _ = load_registry()
+    with pytest.raises(ConfigError, match=r"fusion\.voxel_size_mm: unknown setting.*voxel_size_m"):
+        registry.create("fusion", "tsdf", settings.fusion.settings, "fusion")
+
+
+def test_plugin_setting_of_wrong_type(compose):
+    cfg = compose("fusion.voxel_size_m=fine")
+    settings = unpack(cfg)
+    registry, _ = load_registry()
+    with pytest.raises(ConfigError, match=r"fusion\.voxel_size_m: expected float, got str"):
+        registry.create("fusion", "tsdf", settings.fusion.settings, "fusion")
+
+
+def test_bad_ranges_are_rejected(compose):
+    with pytest.raises(ConfigError, match="object.yaw_range_deg"):
+        unpack(compose("object.yaw_range_deg=[90,-90]"))
+    with pytest.raises(ConfigError, match="object.scale_range"):
+        unpack(compose("object.scale_range=[0.0,1.0]"))
+
+
+def test_experiment_overrides_only_what_differs(compose):
+    base = compose()
+    smoke = compose("+experiment=smoke")
+    assert smoke.sampling.refine_iterations < base.sampling.refine_iterations
+    assert smoke.task.name == base.task.name

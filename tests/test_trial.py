@@ -1,0 +1,188 @@
+"""End-to-end trials: the smoke trial on MuJoCo, the result.json schema, failures, sweeps."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from taskgrasp_core.cli import EXIT_CONFIG_ERROR, run_config
+from taskgrasp_core.config import unpack
+from taskgrasp_core.pipeline import run_trial
+from taskgrasp_core.plugins import build_registry, discover
+
+REPO = Path(__file__).resolve().parents[1]
+VENV_BIN = Path(sys.executable).parent
+
+
+def _keys(d: dict, *names: str) -> None:
+    missing = [n for n in names if n not in d]
+    assert not missing, f"result.json lacks {missing}"
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    from hydra import compose, initialize_config_module
+
+    from taskgrasp_core.config import register_schemas, with_default_selection
+
+    register_schemas()
+    with initialize_config_module(config_module="taskgrasp_conf", version_base="1.3"):
+        cfg = compose(
+            config_name="config", overrides=with_default_selection(["+experiment=smoke", "seed=0"])
+        )
+    run_dir = tmp_path_factory.mktemp("smoke")
+    code = run_config(cfg, run_dir)
+    return code, run_dir
+
+
+def test_smoke_trial_on_mujoco_writes_every_output(smoke_run):
+    code, run_dir = smoke_run
+    assert code == 0
+    result = json.loads((run_dir / "result.json").read_text())
+    _keys(
+        result,
+        "object",
+        "task",
+        "sim",
+        "gripper",
+        "seed",
+        "grasp",
+        "score",
+        "execution",
+        "task_suitable",
+        "timings_s",
+    )
+    assert result["sim"] == "mujoco" and result["gripper"] == "panda"
+    assert result["object"]["class"] == "screwdriver" and result["task"] == "handover"
+    assert result["status"] == "ok"
+    g = result["grasp"]
+    T = np.array(g["T_world_gripper"])
+    assert T.shape == (4, 4) and np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-5)
+    assert 0 < g["width_m"] <= 0.08
+    assert np.array(g["contacts_world"]).shape == (2, 3)
+    assert np.array(g["contact_normals_world"]).shape == (2, 3)
+    s = result["score"]
+    _keys(s, "P1", "P2", "P3", "total")
+    assert s["P3"] is None  # no task model in the baseline
+    assert s["total"] == pytest.approx(0.5 * s["P1"] + 0.5 * s["P2"])
+    ex = result["execution"]
+    _keys(ex, "stable", "final_height_m")
+    assert isinstance(ex["stable"], bool)
+    for stage in ("scene", "render", "fusion", "keypoints", "grasp_generation", "execution"):
+        assert result["timings_s"][stage] >= 0
+    assert ex["phase_times_s"]["hold"] == pytest.approx(10.0, abs=0.05)
+    # cloud.ply is a valid PLY with a score per vertex; scene.png is an image.
+    ply = (run_dir / "cloud.ply").read_text().splitlines()
+    n = int(next(line for line in ply if line.startswith("element vertex")).split()[-1])
+    assert n == result["cloud_points"] and "property float score" in ply
+    import cv2
+
+    img = cv2.imread(str(run_dir / "scene.png"))
+    assert img is not None and img.shape[0] > 100
+
+
+def test_a_failing_stage_still_writes_result_json(tmp_path, compose):
+    settings = unpack(compose("+experiment=smoke", "sim.max_reach_m=0.1"))
+    pm, infos = discover()
+    record = run_trial(settings, build_registry(pm, infos), pm, tmp_path)
+    assert record.status == "error" and record.error_stage == "scene"
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["status"] == "error" and "reach" in result["error"]
+    assert result["execution"] is None
+
+
+def test_bad_plugin_setting_is_a_config_error(tmp_path, compose):
+    code = run_config(compose("+gripper.max_force=5"), tmp_path)
+    assert code == EXIT_CONFIG_ERROR
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert "gripper.max_force: unknown setting" in result["error"]
+
+
+def _cli(*args: str, cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [str(VENV_BIN / "taskgrasp"), *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, **(env or {})},
+    )
+
+
+@pytest.mark.slow
+def test_card_command_runs_a_trial(tmp_path):
+    out = _cli(
+        "+gripper=panda",
+        "+sim=mujoco",
+        "task=handover",
+        "+experiment=smoke",
+        f"hydra.run.dir={tmp_path}",
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    assert json.loads((tmp_path / "result.json").read_text())["status"] == "ok"
+
+
+def test_sweep_runs_every_job_and_survives_a_failing_one(tmp_path):
+    # Job 1 cannot reach the object; job 0 must still produce its result.
+    out = _cli(
+        "-m",
+        "+experiment=smoke",
+        "sim.max_reach_m=0.9,0.1",
+        "sampling.n_seeds=5",
+        f"hydra.sweep.dir={tmp_path}",
+        "output.scene_png=false",
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    results = sorted(tmp_path.glob("*/result.json"))
+    assert len(results) == 2
+    status = [json.loads(p.read_text())["status"] for p in results]
+    assert status[1] == "error" and status[0] in ("ok", "no_grasp")
+
+
+def test_thirdparty_plugin_installs_and_is_selectable(tmp_path):
+    pkg = REPO / "examples" / "thirdparty-plugin"
+    pip = [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation"]
+    subprocess.run([*pip, str(pkg)], check=True, capture_output=True, timeout=300)
+    try:
+        listing = subprocess.run(
+            [str(VENV_BIN / "taskgrasp-plugins")], capture_output=True, text=True, timeout=120
+        )
+        assert "approach_filter  [loaded]" in listing.stdout
+        assert "filters: approach_cone" in listing.stdout
+        out = _cli(
+            "+experiment=smoke",
+            "sampling.n_seeds=5",
+            "output.scene_png=false",
+            "sampling.filters=[table_clearance,approach_cone]",
+            f"hydra.run.dir={tmp_path}",
+            cwd=tmp_path,
+        )
+        assert out.returncode == 0, out.stderr
+        result = json.loads((tmp_path / "result.json").read_text())
+        assert result["config"]["sampling"]["filters"] == ["table_clearance", "approach_cone"]
+        if result["grasp"] is not None:
+            approach = np.array(result["grasp"]["T_world_gripper"])[:3, 2]
+            assert approach @ np.array([0, 0, -1.0]) >= np.cos(np.radians(45)) - 1e-6
+        blocked = _cli(
+            "+experiment=smoke",
+            "sampling.filters=[approach_cone]",
+            f"hydra.run.dir={tmp_path / 'b'}",
+            cwd=tmp_path,
+            env={"TASKGRASP_BLOCK_PLUGINS": "approach_filter"},
+        )
+        assert blocked.returncode == EXIT_CONFIG_ERROR
+        assert "unknown filters plugin 'approach_cone'" in blocked.stderr
+    finally:
+        subprocess.run(
+            [sys.executable, "-m", "pip", "uninstall", "-y", "-q", "taskgrasp-approach-filter"],
+            capture_output=True,
+            timeout=300,
+        )
