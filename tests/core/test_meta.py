@@ -26,15 +26,11 @@ def test_every_hook_is_documented():
 
 
 def test_every_hook_has_a_test():
+    """Each hook is named in a test, or its built-in implementation's module is tested."""
     tests = "\n".join(p.read_text() for p in (REPO / "tests").rglob("test_*.py"))
-    implemented = "\n".join(p.read_text() for p in (REPO / "plugins").rglob("*.py"))
-    implemented += (REPO / "taskgrasp_core" / "outputs.py").read_text()
-    missing = [h for h in HOOKS if h not in tests and h not in implemented]
-    assert not missing, f"hooks neither implemented by a tested plugin nor tested: {missing}"
-    # Each hook's built-in implementation lives in a module that some test imports.
+    sources = [*(REPO / "plugins").rglob("*.py"), REPO / "taskgrasp_core" / "outputs.py"]
     for h in HOOKS:
-        owners = [p for p in (REPO / "plugins").rglob("*.py") if f"def {h}(" in p.read_text()]
-        owners += [REPO / "taskgrasp_core" / "outputs.py"] if h == "taskgrasp_trial_finished" else []
+        owners = [p for p in sources if f"def {h}(" in p.read_text()]
         assert owners, f"no built-in plugin implements {h}"
-        names = {p.stem for p in owners}
-        assert any(n in tests for n in names) or "run_config" in tests, h
+        tested = h in tests or any(p.stem in tests for p in owners)
+        assert tested, f"{h}: neither the hook nor its module {[p.stem for p in owners]} is tested"
