@@ -5,7 +5,7 @@ timestep_s: 0.002
 integrator: implicitfast
 solver_iterations: 50
 ls_iterations: 20
-cone: elliptic
+cone: pyramidal
 impratio: 10.0
 noslip_iterations: 0
 finger_friction: 1.0

@@ -86,6 +86,10 @@ class _DivergedError(Exception):
     """Internal: the physics state became non-finite or MuJoCo flagged a bad state."""
 
 
+# An object centre of mass this far below the table top has gone through the support.
+LEFT_SCENE_DROP_M = 0.05
+
+
 def _rotvec(R: Float) -> Float:
     """Axis-angle vector of a rotation matrix (rad)."""
     return np.asarray(Rotation.from_matrix(R).as_rotvec(), dtype=np.float64)
@@ -107,7 +111,7 @@ class MujocoPandaBackend:
         integrator: str = "implicitfast",
         solver_iterations: int = 50,
         ls_iterations: int = 20,
-        cone: str = "elliptic",
+        cone: str = "pyramidal",
         impratio: float = 10.0,
         noslip_iterations: int = 0,
         finger_friction: float = 1.0,
@@ -731,6 +735,14 @@ class MujocoPandaBackend:
             )
         if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             raise _DivergedError(f"non-finite state at t = {d.time:.3f} s")
+        if self._has_object and self._scene is not None:
+            z_m = float(d.xipos[self._obj_body][2])
+            floor_m = self._scene.layout.table_top_z_m - LEFT_SCENE_DROP_M
+            if not (math.isfinite(z_m) and z_m > floor_m):
+                raise _DivergedError(
+                    f"object left the scene: its centre of mass is at z = {z_m:.3f} m, more "
+                    f"than {LEFT_SCENE_DROP_M:.2f} m below the table top, at t = {d.time:.3f} s"
+                )
         if np.max(np.abs(d.qvel)) > 1e3:
             raise _DivergedError(
                 f"velocity {np.max(np.abs(d.qvel)):.0f} exceeds 1000 at t = {d.time:.3f} s"
