@@ -246,6 +246,9 @@ def scene_picture(record: TrialRecord) -> NDArray[np.uint8] | None:
         text += f"  {'STABLE' if ex.stable else 'NOT STABLE'} ({ex.reason})"
     elif record.status != "ok":
         text += f"  {record.status}"
+    # A white band keeps the caption readable on any background (MuJoCo's sky is black).
+    (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.7, 2)
+    cv2.rectangle(img, (0, 0), (tw + 20, th + 20), (255, 255, 255), -1)
     cv2.putText(img, text, (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 2, cv2.LINE_AA)
     return img[:, :, ::-1]
 

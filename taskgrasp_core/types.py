@@ -313,7 +313,7 @@ class SceneLayout:
     table_size_m: tuple[float, float] = (1.6, 1.2)
     table_center_xy_m: tuple[float, float] = (0.45, 0.0)
     tray_center_xy_m: tuple[float, float] = (0.5, 0.0)
-    tray_size_m: tuple[float, float] = (0.40, 0.32)
+    tray_size_m: tuple[float, float] = (0.50, 0.40)
     tray_floor_height_m: float = 0.01
     tray_wall_height_m: float = 0.03
     tray_wall_thickness_m: float = 0.01
