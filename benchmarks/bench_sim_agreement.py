@@ -20,9 +20,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
-from taskgrasp_plugins.simulators.mujoco_panda import MujocoPandaBackend
-from taskgrasp_plugins.simulators.pybullet_panda import PybulletPandaBackend
 
 from taskgrasp_core.geometry import make_pose, rot_z, rotation_about, transform_points
 from taskgrasp_core.types import (
@@ -33,6 +30,9 @@ from taskgrasp_core.types import (
     SceneLayout,
     SceneSpec,
 )
+from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+from taskgrasp_plugins.simulators.mujoco_panda import MujocoPandaBackend
+from taskgrasp_plugins.simulators.pybullet_panda import PybulletPandaBackend
 
 BOX_SIZE_M = (0.03, 0.12, 0.04)
 BOX_MASS_KG = 0.15

@@ -18,12 +18,12 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_sim_agreement import GRASPS, LAYOUT, box_scene  # noqa: E402
-from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec  # noqa: E402
-from taskgrasp_plugins.simulators.mujoco_panda import MujocoPandaBackend  # noqa: E402
-from taskgrasp_plugins.simulators.pybullet_panda import PybulletPandaBackend  # noqa: E402
 
 from taskgrasp_core.cameras import CameraRig  # noqa: E402
 from taskgrasp_core.types import ExecutionProtocol  # noqa: E402
+from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec  # noqa: E402
+from taskgrasp_plugins.simulators.mujoco_panda import MujocoPandaBackend  # noqa: E402
+from taskgrasp_plugins.simulators.pybullet_panda import PybulletPandaBackend  # noqa: E402
 
 STAGES = ("reset", "render", "execute")
 

@@ -5,16 +5,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from taskgrasp_plugins.grippers.panda import box_corners, gripper_boxes
 
 from taskgrasp_core.errors import ConfigError
 from taskgrasp_core.geometry import transform_points
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.scoring import ScoringContext
 from taskgrasp_core.types import Grasp
-
-# The paper's symbol of each built-in criterion, as written into result.json.
-PAPER_SYMBOLS = {"contact_angle": "P1", "surface_quality": "P2", "task": "P3"}
+from taskgrasp_plugins.grippers.panda import box_corners, gripper_boxes
 
 
 def contact_angle_probability(alphas_rad: np.ndarray, cone_angle_rad: float) -> float:

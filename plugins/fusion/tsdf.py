@@ -9,12 +9,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from taskgrasp_plugins.fusion.cloud_ops import make_cloud
 
 from taskgrasp_core.errors import InputError
 from taskgrasp_core.geometry import invert
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import RGBDView, SurfaceCloud
+from taskgrasp_plugins.fusion.cloud_ops import make_cloud
 
 
 class TsdfFusion:

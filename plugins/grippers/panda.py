@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
 
 from taskgrasp_core.geometry import invert, make_pose, transform_points
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import Box, Grasp, GripperSpec, SurfaceCloud
+from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
 
 Float = NDArray[np.float64]
 

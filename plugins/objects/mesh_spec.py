@@ -38,10 +38,10 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
-from taskgrasp_plugins.objects import meshing as mg
 
 from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.types import ObjectModel
+from taskgrasp_plugins.objects import meshing as mg
 
 Float = NDArray[np.float64]
 CLASS_MODULES = {

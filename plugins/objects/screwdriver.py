@@ -11,10 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from taskgrasp_plugins.objects import meshing as mg
-from taskgrasp_plugins.objects.params import check_scale, resolve_instance
 
 from taskgrasp_core.types import ObjectModel
+from taskgrasp_plugins.objects import meshing as mg
+from taskgrasp_plugins.objects.params import check_scale, resolve_instance
 
 CLASS = "screwdriver"
 PART_NAMES = ("handle", "shaft", "tip")

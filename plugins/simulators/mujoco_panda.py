@@ -24,28 +24,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
-from taskgrasp_plugins.simulators.common import (
-    ARM_JOINTS,
-    ARM_LOWER,
-    ARM_UPPER,
-    FINGER_JOINTS,
-    FINGER_MAX_M,
-    HAND_LINK,
-    HOME_Q,
-    hand_waypoints,
-    headless_gl,
-    interpolate_poses,
-    stability_verdict,
-)
-from taskgrasp_plugins.simulators.mujoco_scene import (
-    FINGER_BODIES,
-    INTEGRATORS,
-    OBJECT_BODY,
-    RENDER_CAMERA,
-    PhysicsSettings,
-    build_spec,
-    compile_spec,
-)
 
 from taskgrasp_core.errors import ConfigError, InputError, SimulationError, UnreachableError
 from taskgrasp_core.geometry import (
@@ -67,6 +45,28 @@ from taskgrasp_core.types import (
     SceneLayout,
     SceneSpec,
     SceneState,
+)
+from taskgrasp_plugins.simulators.common import (
+    ARM_JOINTS,
+    ARM_LOWER,
+    ARM_UPPER,
+    FINGER_JOINTS,
+    FINGER_MAX_M,
+    HAND_LINK,
+    HOME_Q,
+    hand_waypoints,
+    headless_gl,
+    interpolate_poses,
+    stability_verdict,
+)
+from taskgrasp_plugins.simulators.mujoco_scene import (
+    FINGER_BODIES,
+    INTEGRATORS,
+    OBJECT_BODY,
+    RENDER_CAMERA,
+    PhysicsSettings,
+    build_spec,
+    compile_spec,
 )
 
 Float = NDArray[np.float64]

@@ -26,16 +26,16 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from taskgrasp_core.errors import SimulationError
+from taskgrasp_core.geometry import quat_wxyz_from_matrix
+from taskgrasp_core.types import ObjectModel, SceneLayout
 from taskgrasp_plugins.simulators.common import (
     ARM_JOINTS,
     FINGER_JOINTS,
     FINGER_MAX_M,
     panda_urdf_path,
 )
-
-from taskgrasp_core.errors import SimulationError
-from taskgrasp_core.geometry import quat_wxyz_from_matrix
-from taskgrasp_core.types import ObjectModel, SceneLayout
 
 ENV_BIT = 1
 ARM_BIT = 2

@@ -26,19 +26,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from taskgrasp_plugins.simulators.common import (
-    ARM_JOINTS,
-    ARM_LOWER,
-    ARM_UPPER,
-    FINGER_JOINTS,
-    FINGER_MAX_M,
-    HAND_LINK,
-    HOME_Q,
-    hand_waypoints,
-    interpolate_poses,
-    panda_urdf_path,
-    stability_verdict,
-)
 
 from taskgrasp_core.errors import ConfigError, InputError, SimulationError, UnreachableError
 from taskgrasp_core.geometry import (
@@ -63,6 +50,19 @@ from taskgrasp_core.types import (
     SceneLayout,
     SceneSpec,
     SceneState,
+)
+from taskgrasp_plugins.simulators.common import (
+    ARM_JOINTS,
+    ARM_LOWER,
+    ARM_UPPER,
+    FINGER_JOINTS,
+    FINGER_MAX_M,
+    HAND_LINK,
+    HOME_Q,
+    hand_waypoints,
+    interpolate_poses,
+    panda_urdf_path,
+    stability_verdict,
 )
 
 Float = NDArray[np.float64]

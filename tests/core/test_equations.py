@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from taskgrasp_plugins.constraints.criteria import contact_angle_probability, surface_probability
 
 from taskgrasp_core.errors import ConfigError
 from taskgrasp_core.scoring import normalised_weights
@@ -18,6 +17,7 @@ from taskgrasp_core.sensor import (
     incidence_error_mm,
 )
 from taskgrasp_core.types import CameraIntrinsics
+from taskgrasp_plugins.constraints.criteria import contact_angle_probability, surface_probability
 
 
 def test_focal_length_eq7():

@@ -7,12 +7,12 @@ import importlib
 
 import numpy as np
 import pytest
+
+from taskgrasp_core.errors import ConfigError
 from taskgrasp_plugins.objects import library
 from taskgrasp_plugins.objects.meshing import signed_volume
 from taskgrasp_plugins.objects.resting import drop_test
 from taskgrasp_plugins.objects.suitability import surface_index
-
-from taskgrasp_core.errors import ConfigError
 
 CLASSES = library.CLASSES
 

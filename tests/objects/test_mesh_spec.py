@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from taskgrasp_plugins.objects.library import SPEC_DIR
-from taskgrasp_plugins.objects.mesh_spec import load_mesh_object, load_spec
 
 from taskgrasp_core.errors import ConfigError
+from taskgrasp_plugins.objects.library import SPEC_DIR
+from taskgrasp_plugins.objects.mesh_spec import load_mesh_object, load_spec
 
 BOX_OBJ = "\n".join(
     [f"v {x} {y} {z}" for x in (0, 0.1) for y in (0, 0.05) for z in (0, 0.02)]

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from taskgrasp_plugins.objects import library
-from taskgrasp_plugins.objects.suitability import judge_suitability, part_of_points
 
 from taskgrasp_core.errors import InputError
+from taskgrasp_plugins.objects import library
+from taskgrasp_plugins.objects.suitability import judge_suitability, part_of_points
 
 
 def _surface_point(obj, near):

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from synthetic import sphere_views
-from taskgrasp_plugins.fusion.cloud_ops import local_geometry, voxel_resample
-from taskgrasp_plugins.fusion.tsdf import TsdfFusion
 
 from taskgrasp_core.errors import InputError
+from taskgrasp_plugins.fusion.cloud_ops import local_geometry, voxel_resample
+from taskgrasp_plugins.fusion.tsdf import TsdfFusion
 
 
 def test_sphere_surface_radius_and_outward_normals():

@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 import pytest
-from taskgrasp_plugins.constraints.criteria import ContactAngle, TableClearance
-from taskgrasp_plugins.grippers.panda import PandaGripper
-from taskgrasp_plugins.grippers.sampling import SeedSampler, seed_frame
 
 from taskgrasp_core.geometry import make_pose
 from taskgrasp_core.scoring import ScoringContext
 from taskgrasp_core.types import SurfaceCloud
+from taskgrasp_plugins.constraints.criteria import ContactAngle, TableClearance
+from taskgrasp_plugins.grippers.panda import PandaGripper
+from taskgrasp_plugins.grippers.sampling import SeedSampler, seed_frame
 
 
 def box_cloud(size=(0.03, 0.12, 0.04), centre=(0.5, 0.0, 0.03), step=0.002) -> SurfaceCloud:

@@ -19,8 +19,6 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
-from taskgrasp_plugins.simulators.common import ARM_LOWER, ARM_UPPER, HOME_Q
 
 from taskgrasp_core.cameras import CameraRig
 from taskgrasp_core.errors import UnreachableError
@@ -39,6 +37,8 @@ from taskgrasp_core.types import (
     SceneLayout,
     SceneSpec,
 )
+from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+from taskgrasp_plugins.simulators.common import ARM_LOWER, ARM_UPPER, HOME_Q
 
 BACKENDS: dict[str, tuple[str, str]] = {
     "pybullet": ("taskgrasp_plugins.simulators.pybullet_panda", "PybulletPandaBackend"),

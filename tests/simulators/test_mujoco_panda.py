@@ -15,13 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
-from taskgrasp_plugins.simulators.common import HOME_Q, panda_urdf_path
-from taskgrasp_plugins.simulators.mujoco_panda import (
-    PARK_Q,
-    MujocoPandaBackend,
-    taskgrasp_register_simulators,
-)
 
 from taskgrasp_core.cameras import CameraRig
 from taskgrasp_core.errors import UnreachableError
@@ -41,6 +34,13 @@ from taskgrasp_core.types import (
     ObjectModel,
     SceneLayout,
     SceneSpec,
+)
+from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+from taskgrasp_plugins.simulators.common import HOME_Q, panda_urdf_path
+from taskgrasp_plugins.simulators.mujoco_panda import (
+    PARK_Q,
+    MujocoPandaBackend,
+    taskgrasp_register_simulators,
 )
 
 ROOT = Path(__file__).resolve().parents[2]
