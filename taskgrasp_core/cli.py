@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from taskgrasp_core.config import register_schemas, unpack, with_default_selection
 from taskgrasp_core.errors import TaskGraspError
@@ -70,9 +70,45 @@ def _hydra_entry() -> None:
 
 def main(argv: Sequence[str] | None = None) -> None:
     """``taskgrasp [overrides...]``: run one trial, or a sweep with ``-m``."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    sys.argv = [sys.argv[0] if sys.argv else "taskgrasp", *_with_selection(args)]
+    args = _with_selection(list(sys.argv[1:] if argv is None else argv))
+    problem = unknown_key_problem(args)
+    if problem:
+        print(f"taskgrasp: error: {problem}", file=sys.stderr)
+        sys.exit(EXIT_CONFIG_ERROR)
+    sys.argv = [sys.argv[0] if sys.argv else "taskgrasp", *args]
     _hydra_entry()
+
+
+def unknown_key_problem(args: Sequence[str]) -> str | None:
+    """For an override naming a key the schema lacks, a message listing the valid keys.
+
+    Hydra names the unknown key but not the valid ones. Sweeps and Hydra flags are left to
+    Hydra (their values are not single overrides); any other composition error is Hydra's to
+    report too.
+    """
+    if any(a.startswith("-") for a in args):
+        return None
+    from hydra import compose, initialize_config_module
+    from hydra.errors import ConfigCompositionException
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError
+
+    register_schemas()
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        try:
+            compose(config_name="config", overrides=list(args))
+            return None
+        except ConfigCompositionException as exc:
+            cause = exc.__cause__
+            unknown = isinstance(cause, ConfigKeyError | ConfigAttributeError)
+            if not unknown or not getattr(cause, "full_key", None):
+                return None
+            full_key = str(getattr(cause, "full_key", ""))
+            parent = full_key.rpartition(".")[0]
+            good = [a for a in args if not a.lstrip("+~").startswith(full_key)]
+            base = compose(config_name="config", overrides=good)
+            node = OmegaConf.select(base, parent) if parent else base
+            valid = sorted(str(k) for k in node) if isinstance(node, DictConfig) else []
+            return f"{full_key}: unknown key; valid keys: {valid}"
 
 
 # Hydra flags that take a value in the next argument.

@@ -254,8 +254,25 @@ def _build(cls: type, node: Any, key: str) -> Any:
         raise ConfigError(f"{key}: {exc}") from exc
 
 
+def _check_keys(node: Any, schema: type, key: str) -> None:
+    """Keys added with ``+key=...`` bypass the struct flag; reject those the schema lacks."""
+    valid = {f.name for f in dataclasses.fields(schema)}
+    for k in _plain(node, key or "config"):
+        if k not in valid:
+            where = f"{key}.{k}" if key else k
+            raise ConfigError(f"{where}: unknown key; valid keys: {sorted(valid)}")
+
+
 def unpack(cfg: DictConfig) -> TrialSettings:
     """Turn a composed config into :class:`TrialSettings`, naming the key of any bad value."""
+    _check_keys(cfg, RootConf, "")
+    for name, schema in (
+        ("object", ObjectConf),
+        ("task", TaskConf),
+        ("constraints", ConstraintsConf),
+        ("output", OutputConf),
+    ):
+        _check_keys(cfg[name], schema, name)
     o = cfg.object
     obj = ObjectChoice(
         name=str(o.name),

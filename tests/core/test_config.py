@@ -123,3 +123,26 @@ def test_experiment_overrides_only_what_differs(compose):
     smoke = compose("+experiment=smoke")
     assert smoke.sampling.refine_iterations < base.sampling.refine_iterations
     assert smoke.task.name == base.task.name
+
+
+def test_cli_preflight_lists_valid_keys():
+    from taskgrasp_core.cli import unknown_key_problem
+
+    problem = unknown_key_problem(with_default_selection(["cameras.n_viewz=3"]))
+    assert problem is not None
+    assert problem.startswith("cameras.n_viewz: unknown key; valid keys: [")
+    assert "'n_views'" in problem
+    assert unknown_key_problem(with_default_selection(["cameras.n_views=3"])) is None
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("+object.yaw_range=3", r"object\.yaw_range: unknown key; valid keys: \[.*'yaw_range_deg'"),
+        ("+foo=1", r"^foo: unknown key; valid keys: \[.*'cameras'"),
+        ("+task.model=x", r"task\.model: unknown key; valid keys: \['name'\]"),
+    ],
+)
+def test_keys_appended_with_plus_are_checked(compose, override, message):
+    with pytest.raises(ConfigError, match=message):
+        unpack(compose(override))
