@@ -42,8 +42,8 @@ def run_config(cfg: DictConfig, run_dir: Path) -> int:
     print(json.dumps({"run_dir": str(run_dir), **summary(record)}))
     if record.status == "error":
         print(f"taskgrasp: trial failed in {record.error_stage}: {record.error}", file=sys.stderr)
-        # A configuration mistake detected while building plugins is the user's to fix.
-        return EXIT_CONFIG_ERROR if record.error_stage == "plugins" else EXIT_TRIAL_ERROR
+        # A configuration mistake found while building the trial is the user's to fix.
+        return EXIT_CONFIG_ERROR if record.config_error else EXIT_TRIAL_ERROR
     return 0
 
 

@@ -52,6 +52,7 @@ class TrialRecord:
     status: str = "running"  # "ok" | "no_grasp" | "error"
     error: str | None = None
     error_stage: str | None = None
+    config_error: bool = False  # the failure was a bad config value (the user's to fix)
     object: ObjectModel | None = None
     scale: float = 1.0
     T_world_obj_initial: np.ndarray | None = None
@@ -81,6 +82,7 @@ def _stage(record: TrialRecord, name: str) -> Iterator[None]:
         record.status = "error"
         record.error_stage = name
         record.error = f"{type(exc).__name__}: {exc}"
+        record.config_error = isinstance(exc, ConfigError)
         if not isinstance(exc, TaskGraspError):
             log.debug("stage %s failed:\n%s", name, traceback.format_exc())
         raise
@@ -98,6 +100,9 @@ def object_kwargs(
     if o.spec is not None:
         candidates["spec"] = o.spec
     out = {k: v for k, v in candidates.items() if k in params}
+    for name, param in params.items():
+        if param.default is param.empty and name not in out:
+            raise ConfigError(f"object.{name}: required for object {o.name!r}, got none")
     if o.spec is not None and "spec" not in params:
         raise ConfigError(
             f"object.spec: object {o.name!r} takes no spec file; use object=mesh for external "

@@ -186,3 +186,19 @@ def test_thirdparty_plugin_installs_and_is_selectable(tmp_path):
             capture_output=True,
             timeout=300,
         )
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["object.instance=canonical_9"], "unknown instance 'canonical_9'; valid: ['canonical_0'"),
+        (["object=mesh"], "object.spec: required for object 'mesh'"),
+        (["object=mesh", "object.spec=/no/such/spec.yaml"], "file not found: /no/such/spec.yaml"),
+    ],
+)
+def test_bad_object_choice_is_a_config_error(tmp_path, compose, overrides, message):
+    code = run_config(compose(*overrides), tmp_path)
+    assert code == EXIT_CONFIG_ERROR
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["status"] == "error" and result["error_stage"] == "object"
+    assert message in result["error"]

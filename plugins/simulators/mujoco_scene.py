@@ -89,6 +89,9 @@ class PhysicsSettings:
     finger_kp_n_m: float
     finger_kv_n_s_m: float
     default_grip_force_n: float
+    pad_timeconst_s: float
+    pad_solimp: tuple[float, float, float]
+    support_thickness_m: float
     render_max_width_px: int
     render_max_height_px: int
     znear_m: float
@@ -335,8 +338,8 @@ def _add_object(
                 pair.condim = settings.finger_condim
                 # Stiff pad contact: with MuJoCo's default 20 ms time constant a 70 N grip
                 # sinks the pads ~5 mm into the object and squeezes it out of the grasp.
-                pair.solref = [2.0 * settings.timestep_s, 1.0]
-                pair.solimp = [0.95, 0.99, 0.001, 0.5, 2.0]
+                pair.solref = [settings.pad_timeconst_s, 1.0]
+                pair.solimp = [*settings.pad_solimp, 0.5, 2.0]
                 pair.friction = [
                     mu,
                     mu,
