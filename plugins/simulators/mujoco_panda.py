@@ -125,6 +125,10 @@ class MujocoPandaBackend:
         finger_kp_n_m: float = 5000.0,
         finger_kv_n_s_m: float = 100.0,
         grip_force_n: float | None = None,
+        pad_timeconst_s: float = 0.004,
+        pad_solimp: Sequence[float] = (0.95, 0.99, 0.001),
+        support_thickness_m: float = 0.01,
+        grip_settle_s: float = 0.0,
         settle_time_s: float = 1.0,
         park_q: Sequence[float] = PARK_Q,
         max_reach_m: float = 0.85,
@@ -182,12 +186,16 @@ class MujocoPandaBackend:
             finger_kp_n_m=float(finger_kp_n_m),
             finger_kv_n_s_m=float(finger_kv_n_s_m),
             default_grip_force_n=70.0 if grip_force_n is None else float(grip_force_n),
+            pad_timeconst_s=float(pad_timeconst_s),
+            pad_solimp=(float(pad_solimp[0]), float(pad_solimp[1]), float(pad_solimp[2])),
+            support_thickness_m=float(support_thickness_m),
             render_max_width_px=int(render_max_width_px),
             render_max_height_px=int(render_max_height_px),
             znear_m=float(znear_m),
             zfar_m=float(zfar_m),
         )
         self._grip_force_n = grip_force_n
+        self._grip_settle_s = float(grip_settle_s)
         self._settle_time_s = float(settle_time_s)
         self._park_q = np.asarray(park_q, dtype=np.float64)
         self._max_reach_m = float(max_reach_m)
@@ -581,6 +589,7 @@ class MujocoPandaBackend:
 
         t0 = d.time
         self._close(open_w, protocol.close_time_s)
+        self._step(int(round(self._grip_settle_s / m.opt.timestep)))
         phases["close"] = d.time - t0
         contacts_obj, _ = self._finger_contacts()
 

@@ -207,7 +207,9 @@ def _box(
     geom.group = GROUP_ENV
 
 
-def _add_environment(spec: Any, mujoco: Any, layout: SceneLayout, friction: float) -> None:
+def _add_environment(
+    spec: Any, mujoco: Any, layout: SceneLayout, friction: float, floor_thickness_m: float
+) -> None:
     """Table (top at ``table_top_z_m``) and the tray: a floor and four walls.
 
     Choice: ``tray_wall_height_m`` is the tray's total height above the table (the walls stand
@@ -231,12 +233,16 @@ def _add_environment(spec: Any, mujoco: Any, layout: SceneLayout, friction: floa
     t = layout.tray_wall_thickness_m
     hf = layout.tray_floor_height_m
     hw = max(layout.tray_wall_height_m, hf)
+    # The floor box reaches down into the table: its top is the support, its thickness at
+    # least ``floor_thickness_m``, so an object pressed deep into it is pushed back up, not
+    # out through the bottom of a thin slab.
+    hb = max(hf, floor_thickness_m)
     _box(
         wb,
         mujoco,
         "tray_floor",
-        (cx, cy, z0 + hf / 2),
-        (lx / 2, ly / 2, hf / 2),
+        (cx, cy, z0 + hf - hb / 2),
+        (lx / 2, ly / 2, hb / 2),
         TRAY_RGBA,
         friction,
     )
@@ -392,7 +398,7 @@ def build_spec(
     spec.modelname = "taskgrasp_panda"
     _apply_options(spec, mujoco, settings)
     _add_robot(spec, mujoco, settings, layout.table_top_z_m)
-    _add_environment(spec, mujoco, layout, settings.table_friction)
+    _add_environment(spec, mujoco, layout, settings.table_friction, settings.support_thickness_m)
     if obj is not None and T_world_obj is not None:
         _add_object(spec, mujoco, obj, T_world_obj, settings)
     return spec
