@@ -5,9 +5,9 @@ timestep_s: 0.002
 integrator: implicitfast
 solver_iterations: 50
 ls_iterations: 20
-cone: pyramidal
-impratio: 10.0
-noslip_iterations: 0
+cone: elliptic
+impratio: 1.0
+noslip_iterations: 10
 finger_friction: 1.0
 torsional_friction_m: 0.005
 rolling_friction_m: 0.0001
@@ -19,6 +19,8 @@ arm_kv: [450.0, 450.0, 350.0, 350.0, 200.0, 200.0, 200.0]
 finger_kp_n_m: 5000.0
 finger_kv_n_s_m: 100.0
 grip_force_n: null
+pad_timeconst_s: 0.004
+pad_solimp: [0.95, 0.99, 0.001]
 settle_time_s: 1.0
 park_q: [0.0, -1.3, 0.0, -2.9, 0.0, 1.75, 0.785]
 max_reach_m: 0.85

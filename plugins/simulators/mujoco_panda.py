@@ -88,6 +88,9 @@ class _DivergedError(Exception):
 
 # An object centre of mass this far below the table top has gone through the support.
 LEFT_SCENE_DROP_M = 0.05
+# The state checks run after every this many steps (50 ms at 2 ms): a falling object is
+# caught within ~1.5 cm of free fall past the threshold, at < 1 % of the stepping cost.
+CHECK_EVERY_STEPS = 25
 
 
 def _rotvec(R: Float) -> Float:
@@ -111,9 +114,9 @@ class MujocoPandaBackend:
         integrator: str = "implicitfast",
         solver_iterations: int = 50,
         ls_iterations: int = 20,
-        cone: str = "pyramidal",
-        impratio: float = 10.0,
-        noslip_iterations: int = 0,
+        cone: str = "elliptic",
+        impratio: float = 1.0,
+        noslip_iterations: int = 10,
         finger_friction: float = 1.0,
         torsional_friction_m: float = 0.005,
         rolling_friction_m: float = 0.0001,
@@ -127,8 +130,6 @@ class MujocoPandaBackend:
         grip_force_n: float | None = None,
         pad_timeconst_s: float = 0.004,
         pad_solimp: Sequence[float] = (0.95, 0.99, 0.001),
-        support_thickness_m: float = 0.01,
-        grip_settle_s: float = 0.0,
         settle_time_s: float = 1.0,
         park_q: Sequence[float] = PARK_Q,
         max_reach_m: float = 0.85,
@@ -159,6 +160,11 @@ class MujocoPandaBackend:
                 raise ConfigError(f"{key}: expected 7 values (one per arm joint), got {value}")
         if not timestep_s > 0:
             raise ConfigError(f"sim.timestep_s: must be positive, got {timestep_s}")
+        if len(pad_solimp) != 3 or not 0 < pad_solimp[0] <= pad_solimp[1] < 1:
+            raise ConfigError(
+                f"sim.pad_solimp: expected (dmin, dmax, width_m) with 0 < dmin <= dmax < 1, got "
+                f"{pad_solimp}"
+            )
         if grip_force_n is not None and not grip_force_n > 0:
             raise ConfigError(f"sim.grip_force_n: must be positive or null, got {grip_force_n}")
         try:
@@ -188,14 +194,12 @@ class MujocoPandaBackend:
             default_grip_force_n=70.0 if grip_force_n is None else float(grip_force_n),
             pad_timeconst_s=float(pad_timeconst_s),
             pad_solimp=(float(pad_solimp[0]), float(pad_solimp[1]), float(pad_solimp[2])),
-            support_thickness_m=float(support_thickness_m),
             render_max_width_px=int(render_max_width_px),
             render_max_height_px=int(render_max_height_px),
             znear_m=float(znear_m),
             zfar_m=float(zfar_m),
         )
         self._grip_force_n = grip_force_n
-        self._grip_settle_s = float(grip_settle_s)
         self._settle_time_s = float(settle_time_s)
         self._park_q = np.asarray(park_q, dtype=np.float64)
         self._max_reach_m = float(max_reach_m)
@@ -589,7 +593,6 @@ class MujocoPandaBackend:
 
         t0 = d.time
         self._close(open_w, protocol.close_time_s)
-        self._step(int(round(self._grip_settle_s / m.opt.timestep)))
         phases["close"] = d.time - t0
         contacts_obj, _ = self._finger_contacts()
 
@@ -724,17 +727,28 @@ class MujocoPandaBackend:
         return tuple(int(self._data.warning[int(k)].number) for k in kinds)
 
     def _step(self, n: int) -> None:
-        """Advance ``n`` steps; raise :class:`_DivergedError` on a non-finite or flagged state.
+        """Advance ``n`` steps, checking the state every :data:`CHECK_EVERY_STEPS` steps.
 
-        MuJoCo resets the state itself when it meets NaN (and counts a warning), so the
-        warning counters are checked as well as the state.
+        Raises :class:`_DivergedError` on a non-finite or flagged state, a runaway velocity or
+        an object that left the scene, within ``CHECK_EVERY_STEPS`` steps of it happening (a
+        10 s hold is one call; checked only at its end, a fallen object was reported tens of
+        metres below the table).
         """
         if n <= 0:
             return
         m, d = self._model, self._data
         if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             raise _DivergedError(f"non-finite state at t = {d.time:.3f} s")
-        self._mj.mj_step(m, d, nstep=n)
+        done = 0
+        while done < n:
+            k = min(CHECK_EVERY_STEPS, n - done)
+            self._mj.mj_step(m, d, nstep=k)
+            done += k
+            self._check_state()
+
+    def _check_state(self) -> None:
+        """Raise :class:`_DivergedError` if the state is bad now (a few microseconds)."""
+        d = self._data
         counts = self._warning_counts()
         if counts != self._warn0:
             self._warn0 = counts
@@ -752,10 +766,9 @@ class MujocoPandaBackend:
                     f"object left the scene: its centre of mass is at z = {z_m:.3f} m, more "
                     f"than {LEFT_SCENE_DROP_M:.2f} m below the table top, at t = {d.time:.3f} s"
                 )
-        if np.max(np.abs(d.qvel)) > 1e3:
-            raise _DivergedError(
-                f"velocity {np.max(np.abs(d.qvel)):.0f} exceeds 1000 at t = {d.time:.3f} s"
-            )
+        vmax = float(np.max(np.abs(d.qvel)))
+        if vmax > 1e3:
+            raise _DivergedError(f"velocity {vmax:.0f} exceeds 1000 at t = {d.time:.3f} s")
 
     # ----------------------------------------------------------------------------------------
     # Lifetime

@@ -49,6 +49,10 @@ GROUP_OBJECT_VISUAL = 2
 GROUP_COLLISION = 3
 
 TABLE_THICKNESS_M = 0.05
+# The tray floor's collision box reaches from the support down through the table, so it is
+# at least this thick whatever ``tray_floor_height_m`` is: an object rammed 5 mm into a 1 cm
+# slab was pushed out through its bottom (the shorter way out) and fell through the table.
+TRAY_FLOOR_MIN_THICKNESS_M = TABLE_THICKNESS_M + 0.01
 RENDER_CAMERA = "render_cam"
 OBJECT_BODY = "object"
 FINGER_BODIES: tuple[str, str] = ("panda_leftfinger", "panda_rightfinger")
@@ -91,7 +95,6 @@ class PhysicsSettings:
     default_grip_force_n: float
     pad_timeconst_s: float
     pad_solimp: tuple[float, float, float]
-    support_thickness_m: float
     render_max_width_px: int
     render_max_height_px: int
     znear_m: float
@@ -207,9 +210,7 @@ def _box(
     geom.group = GROUP_ENV
 
 
-def _add_environment(
-    spec: Any, mujoco: Any, layout: SceneLayout, friction: float, floor_thickness_m: float
-) -> None:
+def _add_environment(spec: Any, mujoco: Any, layout: SceneLayout, friction: float) -> None:
     """Table (top at ``table_top_z_m``) and the tray: a floor and four walls.
 
     Choice: ``tray_wall_height_m`` is the tray's total height above the table (the walls stand
@@ -233,10 +234,9 @@ def _add_environment(
     t = layout.tray_wall_thickness_m
     hf = layout.tray_floor_height_m
     hw = max(layout.tray_wall_height_m, hf)
-    # The floor box reaches down into the table: its top is the support, its thickness at
-    # least ``floor_thickness_m``, so an object pressed deep into it is pushed back up, not
-    # out through the bottom of a thin slab.
-    hb = max(hf, floor_thickness_m)
+    # The floor box's top is the support; it reaches down into the table (see
+    # TRAY_FLOOR_MIN_THICKNESS_M), hidden there, so deep penetration is resolved upwards.
+    hb = max(hf, TRAY_FLOOR_MIN_THICKNESS_M)
     _box(
         wb,
         mujoco,
@@ -344,7 +344,10 @@ def _add_object(
                 pair.condim = settings.finger_condim
                 # Stiff pad contact: with MuJoCo's default 20 ms time constant a 70 N grip
                 # sinks the pads ~5 mm into the object and squeezes it out of the grasp.
-                pair.solref = [settings.pad_timeconst_s, 1.0]
+                # The time constant is at least 2 dt (the stability floor MuJoCo's refsafe
+                # would clamp to anyway), so a coarse timestep cannot make the pads explode.
+                tc = max(settings.pad_timeconst_s, 2.0 * settings.timestep_s)
+                pair.solref = [tc, 1.0]
                 pair.solimp = [*settings.pad_solimp, 0.5, 2.0]
                 pair.friction = [
                     mu,
@@ -398,7 +401,7 @@ def build_spec(
     spec.modelname = "taskgrasp_panda"
     _apply_options(spec, mujoco, settings)
     _add_robot(spec, mujoco, settings, layout.table_top_z_m)
-    _add_environment(spec, mujoco, layout, settings.table_friction, settings.support_thickness_m)
+    _add_environment(spec, mujoco, layout, settings.table_friction)
     if obj is not None and T_world_obj is not None:
         _add_object(spec, mujoco, obj, T_world_obj, settings)
     return spec

@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from taskgrasp_core.cameras import CameraRig
-from taskgrasp_core.errors import UnreachableError
+from taskgrasp_core.errors import ConfigError, UnreachableError
 from taskgrasp_core.geometry import (
     invert,
     make_pose,
@@ -322,4 +322,40 @@ def test_unreachable_grasp_and_divergence_end_as_failed() -> None:
     result = b.execute(top_down_grasp(T), panda_gripper_spec(), ExecutionProtocol())
     assert result.failed and not result.stable
     assert result.reason.startswith("diverged")
+    b.close()
+
+
+def test_object_leaving_the_scene_is_caught_where_it_happens() -> None:
+    """With the table and tray made non-colliding the box falls during the transit; the trial
+    must end there, with the object reported just below the table, not tens of metres down."""
+    b = MujocoPandaBackend(depth_noise={"enabled": False})
+    T = b.reset(box_scene(), seed=0).T_world_obj
+    m = b._model
+    for name in (
+        "table",
+        "tray_floor",
+        "tray_wall_xp",
+        "tray_wall_xn",
+        "tray_wall_yp",
+        "tray_wall_yn",
+    ):
+        g = m.geom(name).id
+        m.geom_contype[g] = m.geom_conaffinity[g] = 0
+    result = b.execute(top_down_grasp(T), panda_gripper_spec(), ExecutionProtocol())
+    assert result.failed and not result.stable
+    assert result.reason.startswith("diverged: object left the scene"), result.reason
+    z_m = float(result.reason.split("z = ")[1].split(" m")[0])
+    assert LAYOUT.table_top_z_m - 0.5 < z_m < LAYOUT.table_top_z_m - 0.05
+    assert "hold" not in result.phase_times_s and "lift" not in result.phase_times_s
+    b.close()
+
+
+def test_pad_contact_settings_are_checked_and_time_constant_floored() -> None:
+    with pytest.raises(ConfigError, match="pad_solimp"):
+        MujocoPandaBackend(pad_solimp=(0.99, 0.95, 0.001))
+    b = MujocoPandaBackend(timestep_s=0.005, pad_timeconst_s=0.004)
+    b.reset(box_scene(), seed=0)
+    m = b._model
+    pads = [p for p in range(m.npair) if m.pair(p).name.startswith("pair_")]
+    assert pads and np.allclose(m.pair_solref[pads, 0], 0.01)
     b.close()
