@@ -412,6 +412,8 @@ class Grasp:
         contact_normals_world: (k, 3) float64 outward surface normals at the contacts.
         finger_directions_world: (k, 3) float64 unit direction in which each finger presses.
         seed_index: index of the seed point in the cloud, -1 if not from a seed.
+        pregrasp_width_m: opening of the hand while it approaches (the eigengrasp pre-shape);
+            None means fully open. Backends open to this before the approach.
     """
 
     T_world_gripper: Float
@@ -420,9 +422,15 @@ class Grasp:
     contact_normals_world: Float
     finger_directions_world: Float
     seed_index: int = -1
+    pregrasp_width_m: float | None = None
 
     def __post_init__(self) -> None:
         _pose(self, "T_world_gripper", self.T_world_gripper)
+        if self.pregrasp_width_m is not None and self.pregrasp_width_m < self.width_m:
+            raise InputError(
+                f"Grasp.pregrasp_width_m: must be >= width_m ({self.width_m}), got "
+                f"{self.pregrasp_width_m}"
+            )
         c = _array(self, "contacts_world", np.float64, (None, 3), self.contacts_world)
         _array(self, "contact_normals_world", np.float64, (len(c), 3), self.contact_normals_world)
         _array(

@@ -83,7 +83,8 @@ class SurfaceQuality:
 
 
 class TableClearance:
-    """Rejects grasps whose open hand would reach below the support plane plus a clearance.
+    """Rejects grasps whose pre-shaped hand would reach below the support plane plus a
+    clearance.
 
     Args:
         clearance_m: how far above the support plane every gripper box corner must stay.
@@ -94,7 +95,8 @@ class TableClearance:
 
     def __call__(self, grasp: Grasp, context: ScoringContext) -> bool:
         spec = context.gripper
-        corners = np.concatenate([box_corners(b) for b in gripper_boxes(spec, spec.max_width_m)])
+        opening = spec.max_width_m if grasp.pregrasp_width_m is None else grasp.pregrasp_width_m
+        corners = np.concatenate([box_corners(b) for b in gripper_boxes(spec, opening)])
         z = transform_points(grasp.T_world_gripper, corners)[:, 2]
         return bool(z.min() >= context.support_z_m + self.clearance_m)
 

@@ -58,6 +58,11 @@ class PandaGripper:
             volume count as a collision.
         max_backoff_m: how far the open hand may slide back along its closing axis to get
             the +y finger clear of the object before closing.
+        pregrasp_margin_m: gap on each side between the pre-shaped fingers and the object
+            during the approach.
+        max_retreat_m: how far the hand may retreat along its approach axis to keep its
+            fingertips above the support plane (0: never).
+        support_clearance_m: the height above the support plane the retreat aims for.
     """
 
     def __init__(
@@ -67,11 +72,17 @@ class PandaGripper:
         contact_band_m: float = 0.002,
         collision_margin_m: float = 0.002,
         max_backoff_m: float = 0.02,
+        pregrasp_margin_m: float = 0.01,
+        max_retreat_m: float = 0.012,
+        support_clearance_m: float = 0.004,
     ) -> None:
         self.spec = panda_gripper_spec(max_force_n)
         self.contact_band_m = contact_band_m
         self.collision_margin_m = collision_margin_m
         self.max_backoff_m = max_backoff_m
+        self.pregrasp_margin_m = pregrasp_margin_m
+        self.max_retreat_m = max_retreat_m
+        self.support_clearance_m = support_clearance_m
 
     def close_on(
         self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
@@ -81,10 +92,32 @@ class PandaGripper:
 
         ``T_world_gripper`` is the open hand's pose. If the +y finger would start inside the
         object, the open hand first backs off along +y (at most ``max_backoff_m``), as the
-        arm does when it brings the open hand around an object.
+        arm does when it brings the open hand around an object. If the pre-shaped hand would
+        then reach below ``support_z_m + support_clearance_m``, it retreats along its approach
+        axis (at most ``max_retreat_m``) and closes again there.
         """
+        grasp = self._close(cloud, np.asarray(T_world_gripper, dtype=np.float64))
+        if grasp is None or self.max_retreat_m <= 0:
+            return grasp
+        lowest = self._lowest_z(grasp)
+        floor = support_z_m + self.support_clearance_m
+        rise_per_m = -grasp.T_world_gripper[2, 2]  # moving back along -z raises by -a_z
+        if lowest >= floor or rise_per_m < 0.3:
+            return grasp
+        retreat = (floor - lowest) / rise_per_m + 1e-4
+        if retreat > self.max_retreat_m:
+            return grasp
+        T_back = np.asarray(T_world_gripper, dtype=np.float64) @ make_pose(t=(0.0, 0.0, -retreat))
+        return self._close(cloud, T_back) or grasp
+
+    def _lowest_z(self, grasp: Grasp) -> float:
+        """Lowest world z of the pre-shaped hand's boxes."""
+        opening = grasp.pregrasp_width_m or self.spec.max_width_m
+        corners = np.concatenate([box_corners(b) for b in gripper_boxes(self.spec, opening)])
+        return float(transform_points(grasp.T_world_gripper, corners)[:, 2].min())
+
+    def _close(self, cloud: SurfaceCloud, T: Float) -> Grasp | None:
         spec = self.spec
-        T = np.asarray(T_world_gripper, dtype=np.float64)
         p = transform_points(invert(T), cloud.points_world)
         w_open = spec.max_width_m
         pad = spec.finger_pad
@@ -97,9 +130,6 @@ class PandaGripper:
             return None
         p[:, 1] -= shift
         T = T @ make_pose(t=(0.0, shift, 0.0))
-        for box in gripper_boxes(spec, w_open):
-            if np.any(points_in_box(p, box, self.collision_margin_m)):
-                return None
         between = in_footprint & (np.abs(p[:, 1]) < w_open / 2.0)
         if np.count_nonzero(between) < 2:
             return None
@@ -108,10 +138,18 @@ class PandaGripper:
         width = y_max - y_min
         if width < spec.min_width_m or width < 2 * self.contact_band_m:
             return None
+        mid = 0.5 * (y_max + y_min)
+        # Pre-shape: the hand approaches opened to the object's width plus a margin, so the
+        # fingers need room only there (a fully open jaw tilted 12 degrees already reaches
+        # 14 mm lower at its outer finger).
+        pre_w = min(w_open, width + 2.0 * self.pregrasp_margin_m)
+        p_centred = p - (0.0, mid, 0.0)
+        for box in gripper_boxes(spec, pre_w):
+            if np.any(points_in_box(p_centred, box, self.collision_margin_m)):
+                return None
         idx = np.flatnonzero(between)
         plus = idx[y >= y_max - self.contact_band_m]
         minus = idx[y <= y_min + self.contact_band_m]
-        mid = 0.5 * (y_max + y_min)
         T_centered = T @ make_pose(t=(0.0, mid, 0.0))
         y_world = T[:3, 1]
         contacts = np.stack(
@@ -127,7 +165,7 @@ class PandaGripper:
         )
         # The +y finger presses toward -y, the -y finger toward +y.
         directions = np.stack([-y_world, y_world])
-        return Grasp(T_centered, width, contacts, normals, directions)
+        return Grasp(T_centered, width, contacts, normals, directions, pregrasp_width_m=pre_w)
 
     def _backoff(self, y: Float, face_m: float, thickness_m: float) -> float | None:
         """Smallest shift s in [0, max_backoff_m] that leaves no footprint point inside the +y

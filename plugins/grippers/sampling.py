@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -137,14 +137,7 @@ class SeedSampler:
                 if g is None:
                     continue
                 closed += 1
-                g = Grasp(
-                    g.T_world_gripper,
-                    g.width_m,
-                    g.contacts_world,
-                    g.contact_normals_world,
-                    g.finger_directions_world,
-                    int(s),
-                )
+                g = replace(g, seed_index=int(s))
                 if accept(g):
                     scored.append(score(g))
         scored.sort(key=lambda c: c.total, reverse=True)
@@ -174,14 +167,7 @@ class SeedSampler:
                 g = gripper.close_on(cloud, T, support_z_m)
                 if g is None or not accept(g):
                     continue
-                g = Grasp(
-                    g.T_world_gripper,
-                    g.width_m,
-                    g.contacts_world,
-                    g.contact_normals_world,
-                    g.finger_directions_world,
-                    best.grasp.seed_index,
-                )
+                g = replace(g, seed_index=best.grasp.seed_index)
                 cand = score(g)
                 if cand.total > best.total:
                     best = cand

@@ -65,6 +65,13 @@ def hand_waypoints(
     return HandWaypoints(pre, T_world_hand, lifted)
 
 
+def approach_opening_m(grasp: Grasp, gripper: GripperSpec) -> float:
+    """Opening of the hand during transit and approach: the planner's pre-shape, or fully open
+    when the grasp has none; never beyond the gripper's range."""
+    w = gripper.max_width_m if grasp.pregrasp_width_m is None else grasp.pregrasp_width_m
+    return float(np.clip(w, gripper.min_width_m, gripper.max_width_m))
+
+
 def interpolate_poses(T_a: Float, T_b: Float, step_m: float) -> list[Float]:
     """Straight-line poses from ``T_a`` to ``T_b`` (orientation kept from ``T_b``), at most
     ``step_m`` apart, excluding ``T_a`` and including ``T_b``."""

@@ -54,6 +54,7 @@ from taskgrasp_plugins.simulators.common import (
     FINGER_MAX_M,
     HAND_LINK,
     HOME_Q,
+    approach_opening_m,
     hand_waypoints,
     headless_gl,
     interpolate_poses,
@@ -570,7 +571,7 @@ class MujocoPandaBackend:
         wp = hand_waypoints(grasp, gripper, protocol)
         force_n = self._grip_force_n if self._grip_force_n is not None else gripper.max_force_n
         m.actuator_forcerange[self._finger_act] = (-force_n, force_n)
-        open_w = float(np.clip(gripper.max_width_m, 0.0, 2 * FINGER_MAX_M))
+        open_w = min(approach_opening_m(grasp, gripper), 2 * FINGER_MAX_M)
 
         # Solve the whole chain before moving, so an unreachable grasp costs no simulation.
         q_now = d.qpos[self._arm_qadr].copy()

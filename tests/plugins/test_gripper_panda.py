@@ -84,8 +84,19 @@ def test_table_clearance_filter():
     ctx = ScoringContext(cloud, PandaGripper().spec, 0.01, "handover", "box")
     g = PandaGripper().close_on(cloud, top_down(z=0.04), 0.01)
     assert g is not None and TableClearance()(g, ctx)
-    low = PandaGripper().close_on(cloud, top_down(z=0.015), 0.01)
+    low = PandaGripper(max_retreat_m=0.0).close_on(cloud, top_down(z=0.015), 0.01)
     assert low is not None and not TableClearance()(low, ctx)
+    # By default the hand retreats along its approach until the fingertips clear the floor.
+    raised = PandaGripper().close_on(cloud, top_down(z=0.015), 0.01)
+    assert raised is not None and TableClearance()(raised, ctx)
+    tip_z = raised.T_world_gripper[2, 3] - 0.0088  # fingertips 8.8 mm beyond the TCP
+    assert tip_z == pytest.approx(0.01 + 0.004, abs=1e-3)
+    assert raised.width_m == pytest.approx(0.03, abs=1e-6)
+
+
+def test_pre_shape_opens_to_width_plus_margin():
+    g = PandaGripper(pregrasp_margin_m=0.01).close_on(box_cloud(), top_down(), 0.01)
+    assert g is not None and g.pregrasp_width_m == pytest.approx(0.05, abs=1e-6)
 
 
 def test_sampler_generates_135_attempts_and_refines():
