@@ -10,8 +10,12 @@ table_friction: 1.0                 # table and tray (times the object's frictio
 grip_force_n: null                  # per-pad grip force; null = GripperSpec.max_force_n
 settle_time_s: 1.0                  # simulated time the object settles in reset
 path_step_m: 0.005                  # spacing of Cartesian waypoints (descent, approach, lift)
-ik_tolerance_m: 0.005               # reached-pose tolerance; worse ends as "unreachable"
-ik_tolerance_deg: 3.0
+ik_tolerance_m: 0.005               # IK and reached-pose tolerance: no IK solution within it ends
+ik_tolerance_deg: 3.0               # as "unreachable", a simulated hand outside it as "tracking"
+ik_restarts: 8                      # IK starts for the pre-grasp (PyBullet's answer, seed, home, park, random)
+ik_damping: 0.05                    # initial damping of the limit-aware damped least squares, m
+settle_tolerance_rad: 0.001         # arm settled at a path's end: every joint this close to its target
+settle_timeout_s: 1.0               # longest wait for that before the reached pose is checked
 znear_m: 0.05                       # camera clipping planes
 zfar_m: 3.0
 depth_noise:                        # taskgrasp_core.sensor.DepthNoiseModel fields

@@ -17,9 +17,12 @@ Importing this module does not import pybullet; ``reset`` connects a DIRECT (hea
 from __future__ import annotations
 
 import contextlib
+import copy
+import functools
 import math
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -59,10 +62,17 @@ from taskgrasp_plugins.simulators.common import (
     FINGER_MAX_M,
     HAND_LINK,
     HOME_Q,
+    HandWaypoints,
     hand_waypoints,
     interpolate_poses,
     panda_urdf_path,
     stability_verdict,
+)
+from taskgrasp_plugins.simulators.pybullet_kinematics import (
+    IKResult,
+    PandaChain,
+    pose_error,
+    solve_dls,
 )
 
 Float = NDArray[np.float64]
@@ -80,6 +90,33 @@ TRAY_RGBA = (0.5, 0.5, 0.5, 1.0)
 # Objects farther than this from the origin, or faster than this, have left the simulation.
 DIVERGED_DISTANCE_M = 5.0
 DIVERGED_SPEED_M_S = 50.0
+# Largest joint change between two path waypoints (path_step_m apart, 5 mm by default). A 5 mm
+# hand step normally moves a joint by well under 0.05 rad; a bigger change means the solver
+# jumped to another arm configuration, which the controller would swing through. *ours*
+MAX_JOINT_STEP_RAD = 0.2
+# A plan whose every waypoint is solved to this fraction of the IK tolerance is taken at once;
+# otherwise the other pre-grasp solutions are tried for a more exact one (MuJoCo's IK stops
+# at the same 0.2). *ours*
+PLAN_EXACT = 0.2
+_LOWER = np.asarray(ARM_LOWER, dtype=np.float64)
+_UPPER = np.asarray(ARM_UPPER, dtype=np.float64)
+
+
+@functools.cache
+def _panda_chain() -> PandaChain:
+    """The Panda's base-to-hand chain from the URDF PyBullet loads (parsed once)."""
+    return PandaChain(panda_urdf_path(), ARM_JOINTS, HAND_LINK)
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """Joint paths of one execution: start (teleport), descent, approach, lift."""
+
+    q_start: Float
+    descend: list[Float]
+    approach: list[Float]
+    lift: list[Float]
+    worst: float  # largest waypoint error, as a fraction of the tolerance (worse of m, rad)
 
 
 def tray_boxes(layout: SceneLayout) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
@@ -134,8 +171,16 @@ class PybulletPandaBackend:
         grip_force_n: grip force per finger; None takes ``GripperSpec.max_force_n``.
         settle_time_s: simulated time the object is left to come to rest in ``reset``.
         path_step_m: spacing of the Cartesian waypoints of approach and lift.
-        ik_tolerance_m: largest position error of an accepted IK solution.
-        ik_tolerance_deg: largest orientation error of an accepted IK solution.
+        ik_tolerance_m: largest position error of an accepted IK solution, and of the hand
+            pose reached in simulation at the end of each tracked path.
+        ik_tolerance_deg: largest orientation error, likewise.
+        ik_restarts: IK starts for the pre-grasp (PyBullet's null-space answer, the current
+            arm, HOME_Q, ``park_q``, then random configurations within the limits).
+        ik_damping: initial damping of the damped-least-squares IK (m; adapted per step).
+        settle_tolerance_rad: the arm has settled at the end of a path when every joint is
+            this close to its last target.
+        settle_timeout_s: longest simulated wait for that settling; a hand still out of the IK
+            tolerance afterwards ends the trial as ``tracking: ...``.
         znear_m: near clipping plane of the cameras.
         zfar_m: far clipping plane; farther surfaces return no depth.
         depth_noise: fields of :class:`~taskgrasp_core.sensor.DepthNoiseModel`; None = defaults.
@@ -160,6 +205,10 @@ class PybulletPandaBackend:
         path_step_m: float = 0.005,
         ik_tolerance_m: float = 0.005,
         ik_tolerance_deg: float = 3.0,
+        ik_restarts: int = 8,
+        ik_damping: float = 0.05,
+        settle_tolerance_rad: float = 0.001,
+        settle_timeout_s: float = 1.0,
         znear_m: float = 0.05,
         zfar_m: float = 3.0,
         depth_noise: Mapping[str, Any] | None = None,
@@ -175,6 +224,15 @@ class PybulletPandaBackend:
             raise ConfigError(f"sim.znear_m/zfar_m: need 0 < near < far, got {znear_m}, {zfar_m}")
         if path_step_m <= 0:
             raise ConfigError(f"sim.path_step_m: expected > 0, got {path_step_m}")
+        if ik_restarts < 1:
+            raise ConfigError(f"sim.ik_restarts: expected >= 1, got {ik_restarts}")
+        if not ik_damping > 0:
+            raise ConfigError(f"sim.ik_damping: expected > 0, got {ik_damping}")
+        if not settle_tolerance_rad > 0 or settle_timeout_s < 0:
+            raise ConfigError(
+                f"sim.settle_tolerance_rad/settle_timeout_s: expected > 0 and >= 0, got "
+                f"{settle_tolerance_rad}, {settle_timeout_s}"
+            )
         try:
             self._noise = DepthNoiseModel(**dict(depth_noise or {}))
         except TypeError as e:
@@ -191,6 +249,10 @@ class PybulletPandaBackend:
         self.path_step_m = float(path_step_m)
         self.ik_tolerance_m = float(ik_tolerance_m)
         self.ik_tolerance_rad = math.radians(ik_tolerance_deg)
+        self.ik_restarts = int(ik_restarts)
+        self.ik_damping = float(ik_damping)
+        self.settle_tolerance_rad = float(settle_tolerance_rad)
+        self.settle_timeout_s = float(settle_timeout_s)
         self.znear_m = float(znear_m)
         self.zfar_m = float(zfar_m)
         if len(park_q) != 7:
@@ -206,6 +268,7 @@ class PybulletPandaBackend:
         self._arm_idx: list[int] = []
         self._finger_idx: list[int] = []
         self._hand_idx = -1
+        self._chain = copy.copy(_panda_chain())  # own T_world_base, shared joint data
         self._T_obj_inertial = np.eye(4)
         self._rest_com_z_m = 0.0
 
@@ -337,6 +400,12 @@ class PybulletPandaBackend:
         self._arm_idx = [joints[n] for n in ARM_JOINTS]
         self._finger_idx = [joints[n] for n in FINGER_JOINTS]
         self._hand_idx = links[HAND_LINK]
+        # Place the numpy chain's base exactly where PyBullet put the URDF root, measured.
+        chain = self._chain
+        chain.T_world_base = np.eye(4)
+        self._set_arm(HOME_Q)
+        chain.T_world_base = self._hand_T() @ invert(chain.fk(HOME_Q))
+        self._set_arm([0.0] * 7)
 
     def _build_static(self, layout: SceneLayout) -> None:
         """Table and tray as one static multibody of boxes."""
@@ -513,76 +582,223 @@ class PybulletPandaBackend:
         return T
 
     def _pose_error(self, T_target: Float) -> tuple[float, float]:
+        """Hand-pose error of the *simulated* joint state (link state from PyBullet)."""
         T = self._hand_T()
         return (
             float(np.linalg.norm(T[:3, 3] - T_target[:3, 3])),
             rotation_angle_rad(T[:3, :3], T_target[:3, :3]),
         )
 
-    def _ik(
-        self, T_world_hand: Float, q_seed: Sequence[float], posture: bool = True
-    ) -> tuple[Float, float, float]:
-        """Joint angles reaching ``T_world_hand``, starting from ``q_seed``.
+    def _within(self, r: IKResult) -> bool:
+        return r.within(self.ik_tolerance_m, self.ik_tolerance_rad)
 
-        PyBullet's null-space IK (limits, rest pose HOME_Q) gives a well-conditioned posture;
-        it is re-run from its own answer until the pose error stops shrinking, because one
-        call stops short of the target when the null-space term pulls away. Leaves the arm at
-        the answer (callers restore the state they need). Along a path (``posture=False``)
-        the seed is the previous waypoint's answer, so plain damped least squares from it
-        keeps the posture and converges in one or two calls.
-        Returns ``(q, pos_err_m, rot_err_rad)``.
+    def _miss(self, r: IKResult) -> str:
+        return (
+            f"misses by {r.pos_err_m * 1000:.1f} mm / {math.degrees(r.rot_err_rad):.1f} deg, "
+            f"tolerance {self.ik_tolerance_m * 1000:.1f} mm / "
+            f"{math.degrees(self.ik_tolerance_rad):.1f} deg"
+        )
+
+    def _score(self, r: IKResult) -> float:
+        """IK error as a fraction of the tolerance, the worse of position and orientation."""
+        return max(r.pos_err_m / self.ik_tolerance_m, r.rot_err_rad / self.ik_tolerance_rad)
+
+    def _solve(self, T_world_hand: Float, q0: Sequence[float]) -> IKResult:
+        """Limit-aware damped least squares from ``q0`` (numpy chain; the sim is untouched)."""
+        return solve_dls(
+            self._chain,
+            T_world_hand,
+            np.asarray(q0, dtype=np.float64),
+            _LOWER,
+            _UPPER,
+            damping=self.ik_damping,
+        )
+
+    def _pybullet_null_space_ik(self, T_world_hand: Float) -> Float:
+        """PyBullet's null-space IK from HOME_Q (joint limits, HOME_Q as rest pose), clipped.
+
+        Used only as the first start: its posture is well conditioned and close to HOME_Q. One
+        call stops short when the null-space term pulls away, so it is re-run from its own
+        answer (at most 6 calls) while that improves; PyBullet applies the limits only through
+        the null-space term, so the clipped answer can still leave the hand degrees off the
+        target, and :meth:`_solve` refines it. The arm's joint state is restored.
         """
-        p = self.pb
-        pos = T_world_hand[:3, 3].tolist()
-        quat = quat_xyzw_from_matrix(T_world_hand[:3, :3]).tolist()
+        saved = self._arm_q()
+        fingers = [s[0] for s in self._call("getJointStates", self._robot, self._finger_idx)]
         lower = list(ARM_LOWER) + [0.0, 0.0]
         upper = list(ARM_UPPER) + [FINGER_MAX_M, FINGER_MAX_M]
-        ranges = [u - lo for u, lo in zip(upper, lower, strict=True)]
-        fingers = [s[0] for s in self._call("getJointStates", self._robot, self._finger_idx)]
-        self._set_arm(q_seed)
-        best = (np.asarray(q_seed, dtype=np.float64), *self._pose_error(T_world_hand))
-        for it in range(12):
-            kw: dict[str, Any] = {"maxNumIterations": 200, "residualThreshold": 1e-7}
-            if posture and it < 6:
-                kw.update(
-                    lowerLimits=lower,
-                    upperLimits=upper,
-                    jointRanges=ranges,
-                    restPoses=list(HOME_Q) + fingers,
-                )
-            sol = self._call(
-                "calculateInverseKinematics", self._robot, self._hand_idx, pos, quat, **kw
-            )
-            q = np.clip(np.asarray(sol[:7], dtype=np.float64), ARM_LOWER, ARM_UPPER)
+        pos = T_world_hand[:3, 3].tolist()
+        quat = quat_xyzw_from_matrix(T_world_hand[:3, :3]).tolist()
+        q = np.asarray(HOME_Q, dtype=np.float64)
+        best, best_score = q, math.inf
+        for _ in range(6):
             self._set_arm(q)
-            e_pos, e_rot = self._pose_error(T_world_hand)
-            if e_pos + 0.1 * e_rot < best[1] + 0.1 * best[2]:
-                best = (q, e_pos, e_rot)
+            sol = self._call(
+                "calculateInverseKinematics",
+                self._robot,
+                self._hand_idx,
+                pos,
+                quat,
+                lowerLimits=lower,
+                upperLimits=upper,
+                jointRanges=[u - lo for u, lo in zip(upper, lower, strict=True)],
+                restPoses=list(HOME_Q) + fingers,
+                maxNumIterations=200,
+                residualThreshold=1e-7,
+            )
+            q = np.clip(np.asarray(sol[:7], dtype=np.float64), _LOWER, _UPPER)
+            _, e_pos, e_rot = pose_error(self._chain.fk(q), T_world_hand)
+            if e_pos + 0.1 * e_rot >= best_score:
+                break
+            best, best_score = q, e_pos + 0.1 * e_rot
             if e_pos < 2e-4 and e_rot < 2e-3:
                 break
-        del p
-        self._set_arm(best[0])
+        self._set_arm(saved)
         return best
+
+    def _ik(self, T_world_hand: Float, q_seed: Sequence[float]) -> Iterator[IKResult]:
+        """IK from ``ik_restarts`` starts, one refined result per start (lazily, in order).
+
+        Starts, in order of preference: PyBullet's null-space answer (posture near HOME_Q),
+        ``q_seed``, HOME_Q, ``park_q``, then configurations drawn uniformly within the joint
+        limits (fixed generator, so a trial is reproducible). Each is refined by
+        :meth:`_solve`; results may be out of tolerance (check with :meth:`_within`).
+        """
+        fixed = [
+            lambda: self._pybullet_null_space_ik(T_world_hand),
+            lambda: np.asarray(q_seed, dtype=np.float64),
+            lambda: np.asarray(HOME_Q, dtype=np.float64),
+            lambda: np.asarray(self.park_q, dtype=np.float64),
+        ]
+        rng = np.random.default_rng(12345)
+        for k in range(self.ik_restarts):
+            q0 = fixed[k]() if k < len(fixed) else rng.uniform(_LOWER, _UPPER)
+            yield self._solve(T_world_hand, q0)
 
     def _ik_path(
         self, poses: Sequence[Float], q_seed: Sequence[float], what: str
-    ) -> tuple[list[Float], str]:
-        """IK along a list of hand poses, each seeded with the previous answer.
+    ) -> tuple[list[Float], float, str]:
+        """IK along a list of hand poses, each solved from the previous answer.
 
-        Returns the joint path and "" or, at the first pose out of tolerance, the path so far
-        and an ``unreachable: ...`` reason.
+        No restarts along a path: a restart could land on another arm configuration and the
+        controller would swing the arm between two waypoints. A waypoint out of tolerance, or one
+        whose solution moves a joint more than ``MAX_JOINT_STEP_RAD`` from the previous
+        waypoint's (the solver jumped configuration), ends the path with an
+        ``unreachable: ...`` reason; the caller then tries another pre-grasp solution.
+        Returns the joint path, the worst :meth:`_score` along it, and "" or the reason.
         """
         out: list[Float] = []
         q = np.asarray(q_seed, dtype=np.float64)
+        worst = 0.0
         for i, T in enumerate(poses):
-            q, e_pos, e_rot = self._ik(T, q, posture=False)
-            if e_pos > self.ik_tolerance_m or e_rot > self.ik_tolerance_rad:
-                return out, (
-                    f"unreachable: {what} waypoint {i + 1}/{len(poses)} missed by "
-                    f"{e_pos * 1000:.1f} mm / {math.degrees(e_rot):.1f} deg"
+            r = self._solve(T, q)
+            worst = max(worst, self._score(r))
+            at = f"{what} waypoint {i + 1}/{len(poses)}"
+            if not self._within(r):
+                return out, worst, f"unreachable: IK has no solution for {at} ({self._miss(r)})"
+            jump = float(np.max(np.abs(r.q - q)))
+            if jump > MAX_JOINT_STEP_RAD:
+                return (
+                    out,
+                    worst,
+                    (
+                        f"unreachable: {at} needs a {jump:.2f} rad joint jump (more than "
+                        f"{MAX_JOINT_STEP_RAD} rad per {self.path_step_m * 1000:.0f} mm step)"
+                    ),
                 )
+            q = r.q
             out.append(q)
-        return out, ""
+        return out, worst, ""
+
+    def _plan(self, wp: HandWaypoints, q_now: Float) -> tuple[_Plan | None, str]:
+        """Joint paths for the whole protocol, or None and why no solution exists.
+
+        The pre-grasp IK solutions are tried in order (PyBullet's HOME_Q-like posture first)
+        until one yields a complete descent/approach/lift chain whose every waypoint is solved
+        to within ``PLAN_EXACT`` of the tolerance; failing that, the complete chain with the
+        smallest worst waypoint error is taken. A pre-grasp posture with a joint at its limit
+        often cannot follow the straight approach line exactly (seed 4 of the default sweep:
+        joint 6 at 3.82 rad, the hand drifting to 2.5 deg off while still "within
+        tolerance"), while another posture can. Leaves the arm where it was (``q_now``,
+        fingers as they were).
+        """
+        fingers = [s[0] for s in self._call("getJointStates", self._robot, self._finger_idx)]
+        tried: list[Float] = []
+        best: IKResult | None = None
+        first_why = ""
+        chosen: _Plan | None = None
+        try:
+            for sol in self._ik(wp.pregrasp, q_now):
+                if best is None or self._score(sol) < self._score(best):
+                    best = sol
+                # a solution within 0.05 rad (every joint) of one tried already is the same
+                if not self._within(sol) or any(np.max(np.abs(sol.q - q)) < 0.05 for q in tried):
+                    continue
+                tried.append(sol.q)
+                plan, why = self._plan_from(wp, sol)
+                first_why = first_why or why
+                if plan is not None and (chosen is None or plan.worst < chosen.worst):
+                    chosen = plan
+                if chosen is not None and chosen.worst <= PLAN_EXACT:
+                    break
+        finally:
+            self._set_arm(q_now)
+            for j, v in zip(self._finger_idx, fingers, strict=True):
+                self._call("resetJointState", self._robot, j, float(v), 0.0)
+        if chosen is not None:
+            return chosen, ""
+        if not tried:
+            assert best is not None
+            return None, (
+                f"unreachable: IK has no solution for the pre-grasp at "
+                f"{np.round(wp.pregrasp[:3, 3], 3).tolist()} (best of {self.ik_restarts} "
+                f"starts: {self._miss(best)})"
+            )
+        n = len(tried)
+        return None, f"{first_why}; same for all {n} pre-grasp solution{'s' * (n > 1)}"
+
+    def _plan_from(self, wp: HandWaypoints, q_pre: IKResult) -> tuple[_Plan | None, str]:
+        """The protocol's joint paths starting from one pre-grasp solution.
+
+        If the open hand at the pre-grasp intersects the object, the transit ends higher
+        (straight above, raised in 3 cm steps until clear) and a descent path is added.
+        """
+        worst = self._score(q_pre)
+        self._set_arm(q_pre.q, fingers_m=FINGER_MAX_M)
+        q_start, descend = q_pre.q, []
+        if self._touching():
+            T_above, q_above, clear = wp.pregrasp.copy(), q_pre.q, False
+            for _ in range(10):
+                T_above[2, 3] += 0.03
+                r = self._solve(T_above, q_above)
+                if not self._within(r):
+                    break
+                q_above = r.q
+                self._set_arm(q_above, fingers_m=FINGER_MAX_M)
+                if not self._touching():
+                    clear = True
+                    break
+            if not clear:
+                return None, "unreachable: no collision-free pose above the pre-grasp"
+            descend, w_descend, why = self._ik_path(
+                interpolate_poses(T_above, wp.pregrasp, self.path_step_m), q_above, "descent"
+            )
+            if why:
+                return None, why
+            q_start, worst = q_above, w_descend
+        approach, w_approach, why = self._ik_path(
+            interpolate_poses(wp.pregrasp, wp.grasp, self.path_step_m),
+            descend[-1] if descend else q_pre.q,
+            "approach",
+        )
+        if why:
+            return None, why
+        lift, w_lift, why = self._ik_path(
+            interpolate_poses(wp.grasp, wp.lifted, self.path_step_m), approach[-1], "lift"
+        )
+        if why:
+            return None, why
+        return _Plan(q_start, descend, approach, lift, max(worst, w_approach, w_lift)), ""
 
     # ---------------------------------------------------------------------------------------
     # queries
@@ -693,8 +909,20 @@ class PybulletPandaBackend:
             return f"diverged: object speed {np.linalg.norm(lin):.0f} m/s"
         return ""
 
-    def _track(self, q_path: Sequence[Float], seconds_per_waypoint: float) -> tuple[float, str]:
-        """Follow a joint path under position control; returns (sim seconds, divergence)."""
+    def _track(
+        self, q_path: Sequence[Float], seconds_per_waypoint: float, T_end: Float, what: str
+    ) -> tuple[float, str]:
+        """Follow a joint path under position control, settle, and check the reached pose.
+
+        Each waypoint is commanded for ``seconds_per_waypoint``. At the end the arm is left to
+        settle (until every joint is within ``settle_tolerance_rad`` of the last target, at most
+        ``settle_timeout_s``), then the hand pose of the *simulated* joint state is compared
+        with ``T_end``. Returns (simulated seconds, "" or why): ``diverged: ...``, or
+        ``tracking: ...`` when the path had an IK solution but the controller did not reach it.
+        A hand held back by contact (fingers landing on the object, fingertips on the tray
+        floor, a heavy object in the hand) is a physical outcome, not a tracking failure: the
+        trial goes on, as in the MuJoCo backend.
+        """
         n = max(1, int(math.ceil(seconds_per_waypoint / self.timestep_s)))
         t = 0.0
         for q in q_path:
@@ -704,7 +932,33 @@ class PybulletPandaBackend:
             why = self._diverged()
             if why:
                 return t, why
-        return t, ""
+        if not q_path:
+            return t, ""
+        target = np.asarray(q_path[-1])
+        chunk = max(1, int(round(0.02 / self.timestep_s)))
+        waited = 0.0
+        while (
+            np.max(np.abs(self._arm_q() - target)) > self.settle_tolerance_rad
+            and waited < self.settle_timeout_s
+        ):
+            self._step(chunk)
+            waited += chunk * self.timestep_s
+            why = self._diverged()
+            if why:
+                return t + waited, why
+        t += waited
+        e_pos, e_rot = self._pose_error(T_end)
+        if e_pos <= self.ik_tolerance_m and e_rot <= self.ik_tolerance_rad:
+            return t, ""
+        if self._call("getContactPoints", self._robot, self._static) or self._call(
+            "getContactPoints", self._robot, self._object
+        ):
+            return t, ""
+        return t, (
+            f"tracking: {what} ended {e_pos * 1000:.1f} mm / {math.degrees(e_rot):.1f} deg "
+            f"from its target after settling {waited:.2f} s (IK solution exists; the joint "
+            f"controller did not reach it)"
+        )
 
     def _finger_contacts_world(self) -> Float:
         pts = [
@@ -739,58 +993,30 @@ class PybulletPandaBackend:
         def fail(reason: str, stable: bool = False) -> ExecutionResult:
             return ExecutionResult(stable, self._raise_m(), True, reason, phase_times_s=times)
 
-        # Transit: place the arm at the pre-grasp with open fingers. Teleporting is exact and
-        # costs no simulated time; if the open hand would intersect the object there, start
-        # higher (straight above the pre-grasp) and come down, so nothing is swept through it.
-        q_pre, e_pos, e_rot = self._ik(wp.pregrasp, HOME_Q)
-        if e_pos > self.ik_tolerance_m or e_rot > self.ik_tolerance_rad:
-            self._set_arm(start_q)
-            return fail(
-                f"unreachable: pre-grasp missed by {e_pos * 1000:.1f} mm / "
-                f"{math.degrees(e_rot):.1f} deg"
-            )
-        self._set_arm(q_pre, fingers_m=FINGER_MAX_M)
-        descend: list[Float] = []
-        if self._touching():
-            T_above = wp.pregrasp.copy()
-            for _ in range(10):
-                T_above[2, 3] += 0.03
-                q_above, e_pos, e_rot = self._ik(T_above, q_pre)
-                self._set_arm(q_above, fingers_m=FINGER_MAX_M)
-                if e_pos <= self.ik_tolerance_m and not self._touching():
-                    break
-            else:
-                self._set_arm(start_q)
-                return fail("unreachable: no collision-free pose above the pre-grasp")
-            descend, why = self._ik_path(
-                interpolate_poses(T_above, wp.pregrasp, self.path_step_m), q_above, "descent"
-            )
-            if why:
-                self._set_arm(start_q)
-                return fail(why)
-            self._set_arm(q_above, fingers_m=FINGER_MAX_M)
-            q_pre = q_above
-        approach, why = self._ik_path(
-            interpolate_poses(wp.pregrasp, wp.grasp, self.path_step_m),
-            descend[-1] if descend else q_pre,
-            "approach",
-        )
-        lift, why_lift = self._ik_path(
-            interpolate_poses(wp.grasp, wp.lifted, self.path_step_m),
-            approach[-1] if approach else q_pre,
-            "lift",
-        )
-        self._set_arm(q_pre, fingers_m=FINGER_MAX_M)
-        if why or why_lift:
-            return fail(why or why_lift)
-        self._hold_arm(q_pre)
+        # Plan every joint path first (no simulated time), so an unreachable grasp is told
+        # apart from one the controller fails to follow, and costs no simulation.
+        plan, why = self._plan(wp, start_q)
+        if plan is None:
+            return fail(why)
+        # Transit: place the arm at the start with open fingers. Teleporting is exact and costs
+        # no simulated time; the start is the pre-grasp, or straight above it if the open hand
+        # would intersect the object there, so nothing is swept through it.
+        self._set_arm(plan.q_start, fingers_m=FINGER_MAX_M)
+        self._hold_arm(plan.q_start)
         self._command_fingers(FINGER_MAX_M, force_n=force, max_speed_m_s=0.2)
         dt_wp = self.path_step_m / protocol.approach_speed_m_s
-        t, why = self._track(descend, dt_wp)
+        t, why = self._track(plan.descend, dt_wp, wp.pregrasp, "descent")
         times["pregrasp"] = t
         if why:
             return fail(why)
-        t, why = self._track(approach, dt_wp)
+        if not plan.descend:
+            e_pos, e_rot = self._pose_error(wp.pregrasp)
+            if e_pos > self.ik_tolerance_m or e_rot > self.ik_tolerance_rad:
+                raise SimulationError(
+                    f"pre-grasp teleport landed {e_pos * 1000:.1f} mm / "
+                    f"{math.degrees(e_rot):.1f} deg off: kinematic chain and engine disagree"
+                )
+        t, why = self._track(plan.approach, dt_wp, wp.grasp, "approach")
         times["approach"] = t
         if why:
             return fail(why)
@@ -807,7 +1033,9 @@ class PybulletPandaBackend:
         contacts_world = self._finger_contacts_world()
         contacts_obj = transform_points(invert(self.object_pose()), contacts_world)
 
-        t, why = self._track(lift, self.path_step_m / protocol.lift_speed_m_s)
+        t, why = self._track(
+            plan.lift, self.path_step_m / protocol.lift_speed_m_s, wp.lifted, "lift"
+        )
         times["lift"] = t
         if why:
             return fail(why)
