@@ -63,6 +63,7 @@ from taskgrasp_plugins.simulators.common import (
     HAND_LINK,
     HOME_Q,
     HandWaypoints,
+    approach_opening_m,
     hand_waypoints,
     interpolate_poses,
     panda_urdf_path,
@@ -263,6 +264,8 @@ class PybulletPandaBackend:
         self._p: ModuleType | None = None
         self._cid = -1
         self._scene: SceneSpec | None = None
+        # Each finger's opening during transit and approach (the grasp's pre-shape).
+        self._approach_each_m = FINGER_MAX_M
         self._rng = np.random.default_rng(0)
         self._robot = self._object = self._static = -1
         self._arm_idx: list[int] = []
@@ -764,7 +767,7 @@ class PybulletPandaBackend:
         (straight above, raised in 3 cm steps until clear) and a descent path is added.
         """
         worst = self._score(q_pre)
-        self._set_arm(q_pre.q, fingers_m=FINGER_MAX_M)
+        self._set_arm(q_pre.q, fingers_m=self._approach_each_m)
         q_start, descend = q_pre.q, []
         if self._touching():
             T_above, q_above, clear = wp.pregrasp.copy(), q_pre.q, False
@@ -774,7 +777,7 @@ class PybulletPandaBackend:
                 if not self._within(r):
                     break
                 q_above = r.q
-                self._set_arm(q_above, fingers_m=FINGER_MAX_M)
+                self._set_arm(q_above, fingers_m=self._approach_each_m)
                 if not self._touching():
                     clear = True
                     break
@@ -995,15 +998,16 @@ class PybulletPandaBackend:
 
         # Plan every joint path first (no simulated time), so an unreachable grasp is told
         # apart from one the controller fails to follow, and costs no simulation.
+        self._approach_each_m = approach_opening_m(grasp, gripper) / 2.0
         plan, why = self._plan(wp, start_q)
         if plan is None:
             return fail(why)
         # Transit: place the arm at the start with open fingers. Teleporting is exact and costs
         # no simulated time; the start is the pre-grasp, or straight above it if the open hand
         # would intersect the object there, so nothing is swept through it.
-        self._set_arm(plan.q_start, fingers_m=FINGER_MAX_M)
+        self._set_arm(plan.q_start, fingers_m=self._approach_each_m)
         self._hold_arm(plan.q_start)
-        self._command_fingers(FINGER_MAX_M, force_n=force, max_speed_m_s=0.2)
+        self._command_fingers(self._approach_each_m, force_n=force, max_speed_m_s=0.2)
         dt_wp = self.path_step_m / protocol.approach_speed_m_s
         t, why = self._track(plan.descend, dt_wp, wp.pregrasp, "descent")
         times["pregrasp"] = t
@@ -1023,7 +1027,9 @@ class PybulletPandaBackend:
 
         n_close = max(1, int(round(protocol.close_time_s / self.timestep_s)))
         self._command_fingers(
-            0.0, force_n=force, max_speed_m_s=FINGER_MAX_M / (0.5 * protocol.close_time_s)
+            0.0,
+            force_n=force,
+            max_speed_m_s=FINGER_MAX_M / (0.5 * protocol.close_time_s),
         )
         self._step(n_close)
         times["close"] = n_close * self.timestep_s
