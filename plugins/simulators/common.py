@@ -13,9 +13,17 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from taskgrasp_core.errors import SimulationError
-from taskgrasp_core.geometry import invert, make_pose
-from taskgrasp_core.types import ExecutionProtocol, Grasp, GripperSpec
+from taskgrasp_core.errors import SimulationError, UnreachableError
+from taskgrasp_core.geometry import invert, make_pose, transform_points
+from taskgrasp_core.types import (
+    ExecutionProtocol,
+    Grasp,
+    GripperSpec,
+    Keypoints3D,
+    ObjectModel,
+    SceneLayout,
+    SceneSpec,
+)
 
 Float = NDArray[np.float64]
 
@@ -63,6 +71,53 @@ def hand_waypoints(
     lifted = T_world_hand.copy()
     lifted[:3, 3] += (0.0, 0.0, protocol.lift_height_m)
     return HandWaypoints(pre, T_world_hand, lifted)
+
+
+def check_object_placement(scene: SceneSpec, max_reach_m: float, max_penetration_m: float) -> None:
+    """Reject an object pose out of the arm's reach or sunk into the support.
+
+    The centre of mass must lie within ``max_reach_m`` of the base axis, and the lowest hull
+    vertex at most ``max_penetration_m`` below the surface under it (the tray floor inside the
+    tray's footprint, the table top elsewhere). Raises :class:`UnreachableError`, naming the
+    config key of the limit.
+    """
+    obj, T = scene.object, scene.T_world_obj
+    com = transform_points(T, obj.com_obj[None])[0]
+    r_m = float(np.hypot(com[0], com[1]))
+    if r_m > max_reach_m:
+        raise UnreachableError(
+            f"object centre of mass is {r_m:.3f} m from the Panda's base axis; the backend "
+            f"accepts at most sim.max_reach_m = {max_reach_m:.3f} m"
+        )
+    pts = transform_points(T, np.vstack(obj.collision_hulls))
+    low = pts[int(np.argmin(pts[:, 2]))]
+    surface = surface_below(scene.layout, float(low[0]), float(low[1]))
+    depth_m = surface - float(low[2])
+    if depth_m > max_penetration_m:
+        raise UnreachableError(
+            f"object's lowest collision vertex is {depth_m * 1000:.1f} mm below the surface "
+            f"under it (z = {surface:.3f} m); at most sim.max_penetration_m = "
+            f"{max_penetration_m * 1000:.1f} mm is accepted"
+        )
+
+
+def surface_below(layout: SceneLayout, x_m: float, y_m: float) -> float:
+    """Height of the support under (x, y): the tray floor inside the tray, else the table."""
+    cx, cy = layout.tray_center_xy_m
+    lx, ly = layout.tray_size_m
+    if abs(x_m - cx) <= lx / 2 and abs(y_m - cy) <= ly / 2:
+        return layout.support_z_m
+    return layout.table_top_z_m
+
+
+def keypoints_at(obj: ObjectModel, T_world_obj: Float) -> Keypoints3D:
+    """Ground-truth keypoints of ``obj`` placed at ``T_world_obj`` (confidence 1)."""
+    return Keypoints3D(
+        names=tuple(obj.keypoint_names),
+        positions_world=transform_points(T_world_obj, obj.keypoints_obj),
+        links=tuple((int(a), int(b)) for a, b in obj.keypoint_links),
+        confidence=np.ones(len(obj.keypoint_names)),
+    )
 
 
 def approach_opening_m(grasp: Grasp, gripper: GripperSpec) -> float:

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from taskgrasp_core.errors import ConfigError, InputError, SimulationError, UnreachableError
+from taskgrasp_core.errors import ConfigError, InputError, SimulationError
 from taskgrasp_core.geometry import (
     invert,
     make_pose,
@@ -55,9 +55,11 @@ from taskgrasp_plugins.simulators.common import (
     HAND_LINK,
     HOME_Q,
     approach_opening_m,
+    check_object_placement,
     hand_waypoints,
     headless_gl,
     interpolate_poses,
+    keypoints_at,
     stability_verdict,
 )
 from taskgrasp_plugins.simulators.mujoco_scene import (
@@ -260,33 +262,7 @@ class MujocoPandaBackend:
 
     def _check_pose(self, scene: SceneSpec) -> None:
         """Reject object poses outside the arm's reach or sunk into the table or tray."""
-        obj, T = scene.object, scene.T_world_obj
-        com_world = transform_points(T, obj.com_obj[None])[0]
-        r_m = float(np.hypot(com_world[0], com_world[1]))
-        if r_m > self._max_reach_m:
-            raise UnreachableError(
-                f"object centre of mass is {r_m:.3f} m from the Panda's base axis; the backend "
-                f"accepts at most sim.max_reach_m = {self._max_reach_m:.3f} m"
-            )
-        hull_world = transform_points(T, np.vstack(obj.collision_hulls))
-        lowest = hull_world[np.argmin(hull_world[:, 2])]
-        floor_z = self._surface_below(scene.layout, lowest[0], lowest[1])
-        depth_m = floor_z - float(lowest[2])
-        if depth_m > self._max_penetration_m:
-            raise UnreachableError(
-                f"object's lowest collision vertex is {depth_m * 1000:.1f} mm below the surface "
-                f"under it (z = {floor_z:.3f} m); at most sim.max_penetration_m = "
-                f"{self._max_penetration_m * 1000:.1f} mm is accepted"
-            )
-
-    @staticmethod
-    def _surface_below(layout: SceneLayout, x_m: float, y_m: float) -> float:
-        """Height of the support under (x, y): the tray floor inside the tray, else the table."""
-        cx, cy = layout.tray_center_xy_m
-        lx, ly = layout.tray_size_m
-        if abs(x_m - cx) <= lx / 2 and abs(y_m - cy) <= ly / 2:
-            return layout.support_z_m
-        return layout.table_top_z_m
+        check_object_placement(scene, self._max_reach_m, self._max_penetration_m)
 
     def _index(self, model: Any) -> None:
         """Look up the addresses the backend uses, once per compiled model."""
@@ -438,13 +414,7 @@ class MujocoPandaBackend:
         """The object's keypoints at its current pose, confidence 1."""
         self._require_scene()
         assert self._scene is not None
-        obj = self._scene.object
-        return Keypoints3D(
-            names=tuple(obj.keypoint_names),
-            positions_world=transform_points(self.object_pose(), obj.keypoints_obj),
-            links=tuple(tuple(link) for link in obj.keypoint_links),  # type: ignore[misc]
-            confidence=np.ones(len(obj.keypoint_names)),
-        )
+        return keypoints_at(self._scene.object, self.object_pose())
 
     def hand_pose(self, joint_positions: Sequence[float]) -> Float:
         """``T_world_hand`` for 7 arm joint angles (rad), on a scratch state."""

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from taskgrasp_core.errors import ConfigError, InputError, SimulationError, UnreachableError
+from taskgrasp_core.errors import ConfigError, InputError, SimulationError
 from taskgrasp_core.geometry import (
     invert,
     make_pose,
@@ -64,8 +64,10 @@ from taskgrasp_plugins.simulators.common import (
     HOME_Q,
     HandWaypoints,
     approach_opening_m,
+    check_object_placement,
     hand_waypoints,
     interpolate_poses,
+    keypoints_at,
     panda_urdf_path,
     stability_verdict,
 )
@@ -351,35 +353,8 @@ class PybulletPandaBackend:
         return SceneState(T, layout.support_z_m)
 
     def _check_placement(self, scene: SceneSpec) -> None:
-        """Reject an object out of reach or starting inside the support (UnreachableError).
-
-        Same rule as the MuJoCo backend: the centre of mass within ``max_reach_m`` of the base
-        axis; the lowest hull vertex at most ``max_penetration_m`` below the surface under it
-        (the tray floor inside the tray's footprint, else the table top).
-        """
-        T = scene.T_world_obj
-        com = transform_points(T, scene.object.com_obj[None])[0]
-        r = float(np.hypot(com[0], com[1]))
-        if r > self.max_reach_m:
-            raise UnreachableError(
-                f"object centre of mass is {r:.3f} m from the Panda's base axis; the backend "
-                f"accepts at most sim.max_reach_m = {self.max_reach_m:.3f} m"
-            )
-        pts = transform_points(T, np.vstack(scene.object.collision_hulls))
-        low = pts[int(np.argmin(pts[:, 2]))]
-        lay = scene.layout
-        inside = (
-            abs(low[0] - lay.tray_center_xy_m[0]) <= lay.tray_size_m[0] / 2
-            and abs(low[1] - lay.tray_center_xy_m[1]) <= lay.tray_size_m[1] / 2
-        )
-        surface = lay.support_z_m if inside else lay.table_top_z_m
-        depth = surface - float(low[2])
-        if depth > self.max_penetration_m:
-            raise UnreachableError(
-                f"object's lowest collision vertex is {depth * 1000:.1f} mm below the surface "
-                f"under it (z = {surface:.3f} m); at most sim.max_penetration_m = "
-                f"{self.max_penetration_m * 1000:.1f} mm is accepted"
-            )
+        """Reject an object out of reach or starting inside the support (UnreachableError)."""
+        check_object_placement(scene, self.max_reach_m, self.max_penetration_m)
 
     def _load_robot_only(self) -> None:
         """A client with just the Panda (base at the origin), for kinematics before reset."""
@@ -815,14 +790,7 @@ class PybulletPandaBackend:
 
     def keypoints_world(self) -> Keypoints3D:
         """Ground-truth keypoints of the object at its current pose (confidence 1)."""
-        model = self._require_scene().object
-        pts = transform_points(self.object_pose(), model.keypoints_obj)
-        return Keypoints3D(
-            names=tuple(model.keypoint_names),
-            positions_world=pts,
-            links=tuple(model.keypoint_links),
-            confidence=np.ones(len(pts)),
-        )
+        return keypoints_at(self._require_scene().object, self.object_pose())
 
     def _require_scene(self) -> SceneSpec:
         if self._scene is None:
