@@ -202,3 +202,21 @@ def test_bad_object_choice_is_a_config_error(tmp_path, compose, overrides, messa
     result = json.loads((tmp_path / "result.json").read_text())
     assert result["status"] == "error" and result["error_stage"] == "object"
     assert message in result["error"]
+
+
+def test_smoke_trial_on_pybullet_has_the_same_contract(tmp_path, compose):
+    code = run_config(
+        compose("+sim=pybullet", "+experiment=smoke", "output.scene_png=false"), tmp_path
+    )
+    assert code == 0
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["sim"] == "pybullet" and result["status"] == "ok"
+    assert isinstance(result["execution"]["stable"], bool)
+    assert result["execution"]["phase_times_s"]["hold"] == pytest.approx(10.0, abs=0.05)
+    assert set(result["timings_s"]) >= {
+        "scene",
+        "render",
+        "fusion",
+        "grasp_generation",
+        "execution",
+    }
