@@ -111,6 +111,10 @@ def _robot_urdf_xml() -> str:
     """
     path = panda_urdf_path()
     text = path.read_text()
+    # MuJoCo 4 loads several of the visual OBJ files (link4, link6, parts of the hand) but
+    # draws them invisible, so pictures showed a hand floating away from the arm. The collision
+    # meshes render correctly and are close to the visual shapes: show those.
+    text = text.replace("package://meshes/visual/", "package://meshes/collision/")
     text = text.replace("package://", str(path.parent) + "/")
     block = (
         '<mujoco><compiler discardvisual="false" fusestatic="false" strippath="false"/></mujoco>'
@@ -399,6 +403,16 @@ def build_spec(
         warnings.simplefilter("ignore", UserWarning)
         spec = mujoco.MjSpec.from_string(_robot_urdf_xml())
     spec.modelname = "taskgrasp_panda"
+    # A light gradient sky, so dark robot parts stand out in pictures; depth and masks ignore it.
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.92, 0.93, 0.96],
+        rgb2=[0.62, 0.67, 0.76],
+        width=64,
+        height=64,
+    )
     _apply_options(spec, mujoco, settings)
     _add_robot(spec, mujoco, settings, layout.table_top_z_m)
     _add_environment(spec, mujoco, layout, settings.table_friction)
