@@ -109,6 +109,8 @@ def unknown_key_problem(args: Sequence[str]) -> str | None:
             node = OmegaConf.select(base, parent) if parent else base
             valid = sorted(str(k) for k in node) if isinstance(node, DictConfig) else []
             return f"{full_key}: unknown key; valid keys: {valid}"
+        except Exception:  # syntax errors and the like: Hydra's own report says it best
+            return None
 
 
 # Hydra flags that take a value in the next argument.

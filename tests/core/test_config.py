@@ -133,6 +133,8 @@ def test_cli_preflight_lists_valid_keys():
     assert problem.startswith("cameras.n_viewz: unknown key; valid keys: [")
     assert "'n_views'" in problem
     assert unknown_key_problem(with_default_selection(["cameras.n_views=3"])) is None
+    # Syntax errors are left to Hydra's report, not crashed on.
+    assert unknown_key_problem(with_default_selection(["seed=[1"])) is None
 
 
 @pytest.mark.parametrize(
