@@ -1,0 +1,296 @@
+"""Probabilistic SDF fusion (paper, Section III-A, eq. 1): every voxel holds N(d, sigma^2).
+
+Each voxel near a measured surface keeps a Gaussian estimate of its signed distance. A view
+measures ``d_sens = depth(pixel) - z_cam(voxel)`` (projective SDF, positive in front of the
+surface, clipped to the truncation band) with variance ``sigma^2_sens`` from the sensor model,
+and the voxel's estimate is merged with eq. 1 (:func:`gaussian_update`). The surface is the zero
+crossing of the mean; the fused variance interpolated there is the point's uncertainty ``c`` of
+eq. 4.
+
+Implementation ("revising Open3D", as the paper did): an Open3D tensor ``VoxelBlockGrid`` holds
+the state, so block allocation, hashing and marching-cubes-style extraction (positions, SDF
+gradient normals, interpolated attributes) are Open3D's; only the per-voxel update is ours, in
+float64 numpy. The attributes are
+
+- ``tsdf``: the mean d divided by the truncation distance (in [-1, 1], since every d_sens is
+  clipped to the band and eq. 1 is a convex combination);
+- ``weight``: the number of views that updated the voxel (extraction keeps voxels with more
+  than ``weight_threshold`` of them, as for the TSDF baseline);
+- ``color``: channel 0 the variance in mm^2, channel 1 the constant 1. Open3D interpolates the
+  colour of an extracted point linearly between the two voxels of its zero crossing (and
+  rescales it by 1/255); dividing channel 0 by channel 1 undoes any such rescaling, so ``c``
+  does not depend on Open3D's colour convention.
+
+A dense numpy grid plus a marching-cubes library was the alternative; it needs a new
+dependency (no marching cubes ships in the environment) and memory for the whole bounding box,
+while the block grid stores only the band, as the paper describes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from taskgrasp_core.errors import ConfigError, InputError
+from taskgrasp_core.geometry import invert
+from taskgrasp_core.hookspecs import hookimpl
+from taskgrasp_core.types import RGBDView, SurfaceCloud
+from taskgrasp_plugins.fusion.cloud_ops import make_cloud
+
+# Shared with the baseline on purpose: both fusions orient SDF-gradient normals the same way.
+from taskgrasp_plugins.fusion.tsdf import _orient_toward_cameras
+
+Float = NDArray[np.float64]
+
+_MM2_PER_M2 = 1e6
+_MIN_VARIANCE_M2 = 1e-12  # keeps eq. 1 defined for ideal depth with a zero sampling term
+
+
+def gaussian_update(
+    d_prev_m: Float, var_prev_m2: Float, d_sens_m: Float, var_sens_m2: Float
+) -> tuple[Float, Float]:
+    """Merge a measurement into a voxel's Gaussian signed-distance estimate (eq. 1).
+
+    ``d_k = (d_{k-1} s2_sens + d_sens s2_{k-1}) / (s2_{k-1} + s2_sens)`` and
+    ``s2_k = s2_{k-1} s2_sens / (s2_{k-1} + s2_sens)``. Arrays broadcast; all float64.
+    A voxel with no estimate yet takes the measurement as it is (an infinite prior variance).
+
+    >>> gaussian_update(np.array(0.0), np.array(1.0), np.array(3.0), np.array(2.0))
+    (array(1.), array(0.66666667))
+    """
+    total = var_prev_m2 + var_sens_m2
+    d = (d_prev_m * var_sens_m2 + d_sens_m * var_prev_m2) / total  # eq. 1
+    var = var_prev_m2 * var_sens_m2 / total  # eq. 1
+    return d, var
+
+
+@dataclass(frozen=True)
+class PsdfVoxels:
+    """The observed voxels of a pSDF grid (state after integration, before extraction).
+
+    Attributes:
+        coords_world: (M, 3) float64 voxel positions, metres (Open3D's voxel convention: the
+            sample point is the voxel's lower corner).
+        mean_m: (M,) float64 fused signed distance d, metres, positive in front of the surface.
+        variance_m2: (M,) float64 fused variance sigma^2, m^2.
+        n_views: (M,) float64 number of views that updated the voxel.
+    """
+
+    coords_world: Float
+    mean_m: Float
+    variance_m2: Float
+    n_views: Float
+
+
+class PsdfFusion:
+    """Fuses masked depth of every view into a probabilistic SDF and extracts the surface.
+
+    Args:
+        voxel_size_m: voxel edge.
+        trunc_voxel_multiplier: truncation band in voxels (trunc = multiplier x voxel). Only
+            voxels of blocks within the band of a view's surface are stored; a voxel is
+            updated when ``d_sens >= -trunc`` and ``d_sens`` is clipped to ``+trunc``.
+        depth_max_m: depth beyond this is ignored.
+        weight_threshold: a voxel is extracted when more than this many views updated it.
+            1.0 (two views, as the TSDF baseline) by measurement: with 0.5 the surfaces seen
+            by one grazing view made noisy normals, and 2 of 5 screwdriver trials failed.
+        sample_spacing_m: spacing of the uniformly resampled output cloud.
+        k_variation: neighbours for the surface-variation estimate.
+        block_count: voxel blocks allocated at first (16^3 voxels each; the hash map grows).
+        sampling_std_voxels: standard deviation, in voxels, of the projective SDF's own error
+            (nearest-pixel lookup, linear interpolation at extraction), added in quadrature to
+            the pixel's sigma^2_sens. It keeps sigma^2 > 0 for ideal depth and stops a few
+            near-perfect pixels from making a voxel look exact (0: sensor variance only).
+    """
+
+    def __init__(
+        self,
+        *,
+        voxel_size_m: float = 0.002,
+        trunc_voxel_multiplier: float = 6.0,
+        depth_max_m: float = 2.0,
+        weight_threshold: float = 1.0,
+        sample_spacing_m: float = 0.003,
+        k_variation: int = 16,
+        block_count: int = 1000,
+        sampling_std_voxels: float = 0.25,
+    ) -> None:
+        positive = {
+            "voxel_size_m": voxel_size_m,
+            "trunc_voxel_multiplier": trunc_voxel_multiplier,
+            "depth_max_m": depth_max_m,
+            "sample_spacing_m": sample_spacing_m,
+            "block_count": block_count,
+        }
+        for key, value in positive.items():
+            if value <= 0:
+                raise ConfigError(f"fusion.{key}: must be positive, got {value}")
+        for key, value in (
+            ("weight_threshold", weight_threshold),
+            ("sampling_std_voxels", sampling_std_voxels),
+        ):
+            if value < 0:
+                raise ConfigError(f"fusion.{key}: must be >= 0, got {value}")
+        if k_variation < 3:
+            raise ConfigError(f"fusion.k_variation: needs at least 3 neighbours, got {k_variation}")
+        self.voxel_size_m = voxel_size_m
+        self.trunc_voxel_multiplier = trunc_voxel_multiplier
+        self.depth_max_m = depth_max_m
+        self.weight_threshold = weight_threshold
+        self.sample_spacing_m = sample_spacing_m
+        self.k_variation = k_variation
+        self.block_count = block_count
+        self.sampling_std_voxels = sampling_std_voxels
+
+    @property
+    def trunc_m(self) -> float:
+        """Half-width of the truncation band, metres."""
+        return self.trunc_voxel_multiplier * self.voxel_size_m
+
+    def fuse(self, views: Sequence[RGBDView]) -> SurfaceCloud:
+        """Fuse the object pixels (``mask``) of ``views`` into a world-frame cloud with the
+        fused variance as ``uncertainty``."""
+        vbg = self._integrate(views)
+        pcd = vbg.extract_point_cloud(self.weight_threshold)
+        if "positions" not in pcd.point or len(pcd.point.positions) == 0:
+            raise InputError(
+                "fusion: the pSDF holds no surface (too few overlapping views, or "
+                f"fusion.weight_threshold={self.weight_threshold} too high?)"
+            )
+        points = pcd.point.positions.numpy().astype(np.float64)
+        normals = pcd.point.normals.numpy().astype(np.float64)
+        colors = pcd.point.colors.numpy().astype(np.float64)
+        # Channel 1 carries the constant 1 through the same interpolation and rescaling.
+        variance = colors[:, 0] / np.maximum(colors[:, 1], 1e-30) / _MM2_PER_M2
+        # Open3D's normals are the SDF gradient, out of the object; orient stragglers toward
+        # the cameras that saw them.
+        normals = _orient_toward_cameras(points, normals, views)
+        return make_cloud(points, normals, variance, self.sample_spacing_m, self.k_variation)
+
+    def integrate(self, views: Sequence[RGBDView]) -> PsdfVoxels:
+        """Run the per-view updates only and return every observed voxel's estimate."""
+        vbg = self._integrate(views)
+        coords, flat = vbg.voxel_coordinates_and_flattened_indices()
+        flat_np = flat.numpy()
+        n = vbg.attribute("weight").reshape((-1,)).numpy()[flat_np].astype(np.float64)
+        seen = n > 0
+        tsdf = vbg.attribute("tsdf").reshape((-1,)).numpy()[flat_np].astype(np.float64)
+        var_mm2 = vbg.attribute("color").reshape((-1, 3)).numpy()[flat_np, 0].astype(np.float64)
+        return PsdfVoxels(
+            coords.numpy().astype(np.float64)[seen],
+            tsdf[seen] * self.trunc_m,
+            var_mm2[seen] / _MM2_PER_M2,
+            n[seen],
+        )
+
+    # ----------------------------------------------------------------------------------------
+
+    def _integrate(self, views: Sequence[RGBDView]):  # -> o3d.t.geometry.VoxelBlockGrid
+        import open3d as o3d
+        import open3d.core as o3c
+
+        if not views:
+            raise InputError("fusion: no views to fuse")
+        vbg = o3d.t.geometry.VoxelBlockGrid(
+            attr_names=("tsdf", "weight", "color"),
+            attr_dtypes=(o3c.float32, o3c.float32, o3c.float32),
+            attr_channels=((1), (1), (3)),
+            voxel_size=self.voxel_size_m,
+            block_resolution=16,
+            block_count=self.block_count,
+            device=o3c.Device("CPU:0"),
+        )
+        integrated = 0
+        for view in views:
+            if self._integrate_view(vbg, view):
+                integrated += 1
+        if integrated == 0:
+            raise InputError(
+                "fusion: no view has object pixels with depth (empty masks?); got "
+                f"{len(views)} view(s), 0 masked pixels with 0 < depth <= "
+                f"fusion.depth_max_m={self.depth_max_m}"
+            )
+        return vbg
+
+    def _integrate_view(self, vbg, view: RGBDView) -> bool:
+        """Eq. 1 for every voxel in the band of one view; False if the view has no pixels."""
+        import open3d as o3d
+        import open3d.core as o3c
+
+        keep = view.mask & (view.depth_m > 0) & (view.depth_m <= self.depth_max_m)
+        if not np.any(keep):
+            return False
+        depth = np.where(keep, view.depth_m, 0.0)
+        K = view.camera.intrinsics.K
+        T_cam_world = invert(view.camera.T_world_cam)
+        blocks = vbg.compute_unique_block_coordinates(
+            o3d.t.geometry.Image(o3c.Tensor(depth.astype(np.float32))),
+            o3c.Tensor(K, o3c.float64),
+            o3c.Tensor(T_cam_world, o3c.float64),
+            1.0,
+            self.depth_max_m,
+            self.trunc_voxel_multiplier,
+        )
+        hashmap = vbg.hashmap()
+        new_buf, is_new = hashmap.activate(blocks)
+        if bool(is_new.numpy().any()):
+            # Fresh blocks may reuse memory; mark their voxels as never observed.
+            vbg.attribute("weight")[new_buf[is_new]] = 0.0
+        buf, _ = hashmap.find(blocks)
+        coords_t, flat_t = vbg.voxel_coordinates_and_flattened_indices(buf)
+        coords = coords_t.numpy().astype(np.float64)
+        flat = flat_t.numpy()
+
+        # Projective signed distance of each voxel along its camera ray.
+        p_cam = coords @ T_cam_world[:3, :3].T + T_cam_world[:3, 3]
+        z = p_cam[:, 2]
+        front = z > 1e-9
+        zs = np.where(front, z, 1.0)
+        u = np.rint(K[0, 0] * p_cam[:, 0] / zs + K[0, 2]).astype(np.int64)
+        v = np.rint(K[1, 1] * p_cam[:, 1] / zs + K[1, 2]).astype(np.int64)
+        h, w = depth.shape
+        inside = front & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        sel = np.flatnonzero(inside)
+        d_pix = depth[v[sel], u[sel]]
+        d_sens = d_pix - z[sel]
+        trunc = self.trunc_m
+        ok = (d_pix > 0) & (d_sens >= -trunc)
+        sel = sel[ok]
+        if len(sel) == 0:
+            return True
+        d_sens = np.minimum(d_sens[ok], trunc)
+        sampling_var = (self.sampling_std_voxels * self.voxel_size_m) ** 2
+        var_sens = view.depth_var_m2[v[sel], u[sel]] + sampling_var
+        var_sens = np.maximum(var_sens, _MIN_VARIANCE_M2)
+
+        idx = o3c.Tensor(flat[sel])
+        tsdf_attr = vbg.attribute("tsdf").reshape((-1, 1))
+        weight_attr = vbg.attribute("weight").reshape((-1, 1))
+        color_attr = vbg.attribute("color").reshape((-1, 3))
+        n_prev = weight_attr[idx].numpy()[:, 0].astype(np.float64)
+        d_prev = tsdf_attr[idx].numpy()[:, 0].astype(np.float64) * trunc
+        color_prev = color_attr[idx].numpy().astype(np.float64)
+        var_prev = color_prev[:, 0] / _MM2_PER_M2
+        fresh = n_prev <= 0
+        d_new, var_new = gaussian_update(
+            np.where(fresh, 0.0, d_prev), np.where(fresh, 1.0, var_prev), d_sens, var_sens
+        )
+        d_new = np.where(fresh, d_sens, d_new)
+        var_new = np.where(fresh, var_sens, var_new)
+
+        color_new = np.zeros((len(sel), 3), np.float32)
+        color_new[:, 0] = var_new * _MM2_PER_M2
+        color_new[:, 1] = 1.0
+        tsdf_attr[idx] = o3c.Tensor(np.clip(d_new / trunc, -1.0, 1.0).astype(np.float32)[:, None])
+        weight_attr[idx] = o3c.Tensor((n_prev + 1.0).astype(np.float32)[:, None])
+        color_attr[idx] = o3c.Tensor(color_new)
+        return True
+
+
+@hookimpl
+def taskgrasp_register_fusion() -> dict[str, type]:
+    """The probabilistic SDF of the paper (eq. 1), as ``fusion: {name: psdf}``."""
+    return {"psdf": PsdfFusion}
