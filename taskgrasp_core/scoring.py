@@ -45,6 +45,12 @@ class ScoringContext:
         """KD-tree over the cloud points (built once per trial)."""
         return cKDTree(self.cloud.points_world)
 
+    @cached_property
+    def max_uncertainty(self) -> float:
+        """Largest fused uncertainty c in the cloud (0 for an empty cloud)."""
+        c = self.cloud.uncertainty
+        return float(c.max()) if len(c) else 0.0
+
     def nearest(self, points: NDArray[np.float64]) -> NDArray[np.int64]:
         """Index of the nearest cloud point to each of ``points`` (k, 3)."""
         _, idx = self.tree.query(points)

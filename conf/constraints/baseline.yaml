@@ -7,4 +7,4 @@ criteria:
   contact_angle:
     cone_angle_deg: 70.0
   surface_quality:
-    c_max_m2: 4.0e-06
+    c_max_m2: null  # the cloud's largest c (the paper's reading); a number fixes the limit in m^2

@@ -63,23 +63,29 @@ class SurfaceQuality:
     """P2 (eq. 4) from the fused uncertainty c and surface variation u at the contacts.
 
     Args:
-        c_max_m2: the largest tolerated fused depth variance (m^2); contacts at or above it
-            score 0. 4e-6 m^2 is a 2 mm standard deviation.
+        c_max_m2: c_max of eq. 4. None (default) reads the paper's "c_max as the maximum
+            value" as the largest c in the trial's cloud, so c/c_max ranks contacts by how well
+            their surface was recovered; a number is a fixed variance limit (m^2), and
+            contacts at or above it score 0. A cloud without uncertainty (TSDF, c = 0) gives
+            the factor 1 either way.
     """
 
-    def __init__(self, *, c_max_m2: float = 4e-6) -> None:
-        if c_max_m2 <= 0:
+    def __init__(self, *, c_max_m2: float | None = None) -> None:
+        if c_max_m2 is not None and c_max_m2 <= 0:
             raise ConfigError(
-                f"constraints.criteria.surface_quality.c_max_m2: must be positive, got {c_max_m2}"
+                "constraints.criteria.surface_quality.c_max_m2: must be positive or null, "
+                f"got {c_max_m2}"
             )
         self.c_max_m2 = c_max_m2
 
     def __call__(self, grasp: Grasp, context: ScoringContext) -> float:
         idx = context.nearest(grasp.contacts_world)
         cloud = context.cloud
-        return surface_probability(
-            cloud.uncertainty[idx], cloud.surface_variation[idx], self.c_max_m2
-        )
+        c = cloud.uncertainty[idx]
+        c_max = self.c_max_m2 if self.c_max_m2 is not None else context.max_uncertainty
+        if c_max <= 0:  # no uncertainty modelled: only the surface variation counts
+            c, c_max = np.zeros_like(c), 1.0
+        return surface_probability(c, cloud.surface_variation[idx], c_max)
 
 
 class TableClearance:
