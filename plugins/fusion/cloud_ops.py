@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from taskgrasp_core.errors import InputError
-from taskgrasp_core.types import SurfaceCloud
+from taskgrasp_core.types import RGBDView, SurfaceCloud
 
 Float = NDArray[np.float64]
 
@@ -76,3 +78,17 @@ def make_cloud(
     flip = np.einsum("ij,ij->i", n_pca, n) < 0
     n_pca[flip] *= -1.0
     return SurfaceCloud(p, n_pca, v, u)
+
+
+def orient_toward_cameras(
+    points: np.ndarray, normals: np.ndarray, views: Sequence[RGBDView]
+) -> np.ndarray:
+    """Flip normals that face away from every camera (a surface seen is seen from outside)."""
+    eyes = np.stack([v.camera.T_world_cam[:3, 3] for v in views])
+    to_eye = eyes[None, :, :] - points[:, None, :]
+    facing = np.einsum("nj,nkj->nk", normals, to_eye)
+    away = np.all(facing < 0, axis=1)
+    out = normals.copy()
+    out[away] *= -1.0
+    lens = np.linalg.norm(out, axis=1, keepdims=True)
+    return out / np.maximum(lens, 1e-12)

@@ -38,10 +38,9 @@ from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.geometry import invert
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import RGBDView, SurfaceCloud
-from taskgrasp_plugins.fusion.cloud_ops import make_cloud
+from taskgrasp_plugins.fusion.cloud_ops import make_cloud, orient_toward_cameras
 
 # Shared with the baseline on purpose: both fusions orient SDF-gradient normals the same way.
-from taskgrasp_plugins.fusion.tsdf import _orient_toward_cameras
 
 Float = NDArray[np.float64]
 
@@ -167,7 +166,7 @@ class PsdfFusion:
         variance = colors[:, 0] / np.maximum(colors[:, 1], 1e-30) / _MM2_PER_M2
         # Open3D's normals are the SDF gradient, out of the object; orient stragglers toward
         # the cameras that saw them.
-        normals = _orient_toward_cameras(points, normals, views)
+        normals = orient_toward_cameras(points, normals, views)
         return make_cloud(points, normals, variance, self.sample_spacing_m, self.k_variation)
 
     def integrate(self, views: Sequence[RGBDView]) -> PsdfVoxels:

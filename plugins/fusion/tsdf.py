@@ -14,7 +14,7 @@ from taskgrasp_core.errors import InputError
 from taskgrasp_core.geometry import invert
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import RGBDView, SurfaceCloud
-from taskgrasp_plugins.fusion.cloud_ops import make_cloud
+from taskgrasp_plugins.fusion.cloud_ops import make_cloud, orient_toward_cameras
 
 
 class TsdfFusion:
@@ -108,24 +108,10 @@ class TsdfFusion:
         normals = pcd.point.normals.numpy().astype(np.float64)
         # Open3D's normals are the TSDF gradient: they point out of the object (SDF grows
         # outward). Orient any stragglers toward the cameras that saw them.
-        normals = _orient_toward_cameras(points, normals, views)
+        normals = orient_toward_cameras(points, normals, views)
         return make_cloud(
             points, normals, np.zeros(len(points)), self.sample_spacing_m, self.k_variation
         )
-
-
-def _orient_toward_cameras(
-    points: np.ndarray, normals: np.ndarray, views: Sequence[RGBDView]
-) -> np.ndarray:
-    """Flip normals that face away from every camera (a surface seen is seen from outside)."""
-    eyes = np.stack([v.camera.T_world_cam[:3, 3] for v in views])
-    to_eye = eyes[None, :, :] - points[:, None, :]
-    facing = np.einsum("nj,nkj->nk", normals, to_eye)
-    away = np.all(facing < 0, axis=1)
-    out = normals.copy()
-    out[away] *= -1.0
-    lens = np.linalg.norm(out, axis=1, keepdims=True)
-    return out / np.maximum(lens, 1e-12)
 
 
 @hookimpl
