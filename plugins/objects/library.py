@@ -99,9 +99,16 @@ def taskgrasp_register_objects() -> Mapping[str, Factory]:
 
 @hookimpl
 def taskgrasp_judge_suitability(obj: ObjectModel, task: str, contacts_obj: Any) -> Any:
-    """Judge from part labels; None for a class or task without a suitability table."""
+    """Judge from part labels; None for a class or task without a suitability table.
+
+    A cup's tool use is pouring (the paper's Table I puts the cup's pour model in its tool-use
+    column), so ``tool_use`` is judged as ``pour`` for classes that define only ``pour``.
+    """
     from taskgrasp_plugins.objects.suitability import judge_suitability, valid_tasks
 
-    if task not in valid_tasks(obj.class_name):
+    tasks = valid_tasks(obj.class_name)
+    if task == "tool_use" and "tool_use" not in tasks and "pour" in tasks:
+        task = "pour"
+    if task not in tasks:
         return None
     return judge_suitability(obj, task, contacts_obj)
