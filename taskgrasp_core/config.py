@@ -190,7 +190,7 @@ class TrialSettings:
     task: str
     weights: Mapping[str, float]
     criteria_settings: Mapping[str, Mapping[str, Any]]
-    filters: tuple[str, ...]
+    filters: Mapping[str, Mapping[str, Any]]
     sim: ProviderChoice
     gripper: ProviderChoice
     fusion: ProviderChoice
@@ -225,6 +225,31 @@ def _provider(cfg: DictConfig, group: str) -> ProviderChoice:
     if group == "sampling":
         data.pop("filters", None)  # core-level: the filters every candidate must pass
     return ProviderChoice(group, str(name), data)
+
+
+def _filters(node: Any) -> dict[str, dict[str, Any]]:
+    """``sampling.filters`` as name -> settings: a list of names, or a mapping of name to its
+    settings (``{table_clearance: {clearance_m: 0.003}}``)."""
+    if node is None:
+        return {}
+    data = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+    if isinstance(data, list):
+        return {str(name): {} for name in data}
+    if isinstance(data, dict):
+        out = {}
+        for key, settings in data.items():
+            name = str(key)
+            if settings is not None and not isinstance(settings, dict):
+                raise ConfigError(
+                    f"sampling.filters.{name}: expected a mapping of settings or null, got "
+                    f"{settings!r}"
+                )
+            out[name] = dict(settings or {})
+        return out
+    raise ConfigError(
+        f"sampling.filters: expected a list of filter names or a mapping name -> settings, "
+        f"got {data!r}"
+    )
 
 
 def _pair(value: Any, key: str) -> tuple[float, float]:
@@ -286,7 +311,7 @@ def unpack(cfg: DictConfig) -> TrialSettings:
     if obj.scale_range[0] <= 0:
         raise ConfigError(f"object.scale_range: scales must be positive, got {obj.scale_range}")
     sampling = cfg.get("sampling")
-    filters = tuple(sampling.get("filters", ())) if sampling is not None else ()
+    filters = _filters(sampling.get("filters") if sampling is not None else None)
     criteria_settings = _plain(cfg.constraints.criteria, "constraints.criteria")
     weights = _plain(cfg.constraints.weights, "constraints.weights")
     return TrialSettings(
@@ -295,7 +320,7 @@ def unpack(cfg: DictConfig) -> TrialSettings:
         task=str(cfg.task.name),
         weights=weights,
         criteria_settings={k: dict(v or {}) for k, v in criteria_settings.items()},
-        filters=tuple(str(f) for f in filters),
+        filters=filters,
         sim=_provider(cfg, "sim"),
         gripper=_provider(cfg, "gripper"),
         fusion=_provider(cfg, "fusion"),

@@ -121,7 +121,8 @@ def taskgrasp_register_grasp_filters() -> Mapping[str, Factory] | None:
     """Register grasp candidate filters (contributors): ``{name: factory}``.
 
     ``factory(**settings)`` returns a callable ``(grasp, context) -> bool``; a candidate is
-    kept only if every filter listed in ``sampling.filters`` returns True.
+    kept only if every filter in ``sampling.filters`` returns True; ``factory`` gets the
+    filter's settings from ``sampling.filters.<name>``.
     """
 
 

@@ -190,8 +190,8 @@ def _run_stages(
             for name in settings.weights
         }
         filters: dict[str, GraspFilter] = {
-            name: registry.create("filters", name, {}, f"sampling.filters[{name}]")
-            for name in settings.filters
+            name: registry.create("filters", name, opts, f"sampling.filters.{name}")
+            for name, opts in settings.filters.items()
         }
     with _stage(record, "scene"):
         scene = SceneSpec(settings.layout, obj, T_init)

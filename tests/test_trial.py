@@ -161,19 +161,21 @@ def test_thirdparty_plugin_installs_and_is_selectable(tmp_path):
             "+experiment=smoke",
             "sampling.n_seeds=5",
             "output.scene_png=false",
-            "sampling.filters=[table_clearance,approach_cone]",
+            "+sampling.filters.approach_cone={max_angle_deg: 30}",
             f"hydra.run.dir={tmp_path}",
             cwd=tmp_path,
         )
         assert out.returncode == 0, out.stderr
         result = json.loads((tmp_path / "result.json").read_text())
-        assert result["config"]["sampling"]["filters"] == ["table_clearance", "approach_cone"]
+        filters = result["config"]["sampling"]["filters"]
+        assert filters == {"table_clearance": {"clearance_m": 0.003}, "approach_cone": {
+            "max_angle_deg": 30}}  # fmt: skip
         if result["grasp"] is not None:
             approach = np.array(result["grasp"]["T_world_gripper"])[:3, 2]
-            assert approach @ np.array([0, 0, -1.0]) >= np.cos(np.radians(45)) - 1e-6
+            assert approach @ np.array([0, 0, -1.0]) >= np.cos(np.radians(30)) - 1e-6
         blocked = _cli(
             "+experiment=smoke",
-            "sampling.filters=[approach_cone]",
+            "+sampling.filters.approach_cone={}",
             f"hydra.run.dir={tmp_path / 'b'}",
             cwd=tmp_path,
             env={"TASKGRASP_BLOCK_PLUGINS": "approach_filter"},

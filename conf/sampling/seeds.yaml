@@ -1,6 +1,10 @@
 # Paper, Section III-D: 45 seeds x 3 rotations, 3 refinement iterations (15 deg, 5 mm, halved).
 name: seeds
-filters: [table_clearance]
+# Candidate filters, each with its settings: add one with +sampling.filters.NAME={}, drop one
+# with ~sampling.filters.NAME (a plain list of names works too).
+filters:
+  table_clearance:
+    clearance_m: 0.003
 n_seeds: 45
 rotations_deg: [0.0, 20.0, -20.0]
 refine_iterations: 3

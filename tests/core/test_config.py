@@ -148,3 +148,16 @@ def test_cli_preflight_lists_valid_keys():
 def test_keys_appended_with_plus_are_checked(compose, override, message):
     with pytest.raises(ConfigError, match=message):
         unpack(compose(override))
+
+
+def test_filters_as_list_or_mapping(compose):
+    assert unpack(compose()).filters == {"table_clearance": {"clearance_m": 0.003}}
+    from taskgrasp_core.config import _filters
+
+    assert _filters(["table_clearance"]) == {"table_clearance": {}}  # a user file's list form
+    dropped = unpack(compose("~sampling.filters.table_clearance"))
+    assert dropped.filters == {}
+    with pytest.raises(
+        ConfigError, match=r"sampling\.filters\.table_clearance: expected a mapping"
+    ):
+        unpack(compose("sampling.filters.table_clearance=3"))

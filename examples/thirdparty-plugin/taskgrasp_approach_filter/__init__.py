@@ -2,7 +2,7 @@
 
 Select it with a Hydra override, e.g.::
 
-    taskgrasp 'sampling.filters=[table_clearance,approach_cone]'
+    taskgrasp '+sampling.filters.approach_cone={max_angle_deg: 30}'
 
 Candidates whose approach deviates from straight down by more than 45 degrees are dropped.
 """
