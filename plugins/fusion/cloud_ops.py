@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -92,3 +93,21 @@ def orient_toward_cameras(
     out[away] *= -1.0
     lens = np.linalg.norm(out, axis=1, keepdims=True)
     return out / np.maximum(lens, 1e-12)
+
+
+def voxel_block_grid(voxel_size_m: float, block_count: int) -> Any:
+    """An Open3D sparse voxel grid on the CPU with ``tsdf``, ``weight`` (float32, 1 channel)
+    and ``color`` (float32, 3 channels) attributes, 16^3 voxels per block; both fusions use
+    this layout (the pSDF keeps its variance in a colour channel)."""
+    import open3d as o3d
+    import open3d.core as o3c
+
+    return o3d.t.geometry.VoxelBlockGrid(
+        attr_names=("tsdf", "weight", "color"),
+        attr_dtypes=(o3c.float32, o3c.float32, o3c.float32),
+        attr_channels=((1), (1), (3)),
+        voxel_size=voxel_size_m,
+        block_resolution=16,
+        block_count=block_count,
+        device=o3c.Device("CPU:0"),
+    )

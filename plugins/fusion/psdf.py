@@ -38,7 +38,11 @@ from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.geometry import invert
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import RGBDView, SurfaceCloud
-from taskgrasp_plugins.fusion.cloud_ops import make_cloud, orient_toward_cameras
+from taskgrasp_plugins.fusion.cloud_ops import (
+    make_cloud,
+    orient_toward_cameras,
+    voxel_block_grid,
+)
 
 # Shared with the baseline on purpose: both fusions orient SDF-gradient normals the same way.
 
@@ -188,20 +192,10 @@ class PsdfFusion:
     # ----------------------------------------------------------------------------------------
 
     def _integrate(self, views: Sequence[RGBDView]):  # -> o3d.t.geometry.VoxelBlockGrid
-        import open3d as o3d
-        import open3d.core as o3c
 
         if not views:
             raise InputError("fusion: no views to fuse")
-        vbg = o3d.t.geometry.VoxelBlockGrid(
-            attr_names=("tsdf", "weight", "color"),
-            attr_dtypes=(o3c.float32, o3c.float32, o3c.float32),
-            attr_channels=((1), (1), (3)),
-            voxel_size=self.voxel_size_m,
-            block_resolution=16,
-            block_count=self.block_count,
-            device=o3c.Device("CPU:0"),
-        )
+        vbg = voxel_block_grid(self.voxel_size_m, self.block_count)
         integrated = 0
         for view in views:
             if self._integrate_view(vbg, view):
