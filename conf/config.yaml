@@ -16,7 +16,10 @@ seed: 0
 
 hydra:
   job:
+    name: taskgrasp
     chdir: false
+  help:
+    app_name: taskgrasp
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${object.name}_${task.name}_s${seed}
   sweep:
