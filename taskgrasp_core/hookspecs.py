@@ -97,10 +97,8 @@ def taskgrasp_register_grippers() -> Mapping[str, Factory] | None:
 def taskgrasp_register_samplers() -> Mapping[str, Factory] | None:
     """Register grasp samplers: ``{name: factory}``.
 
-    ``factory(**settings)`` returns an object with
-    ``generate(cloud, gripper, support_z_m, seed_weights, score, rng) -> list[ScoredGrasp]``
-    (see :class:`taskgrasp_plugins.grippers.sampling.SeedSampler`). Selected by
-    ``sampling.name``. Results of all plugins are merged.
+    ``factory(**settings)`` returns a :class:`~taskgrasp_core.protocols.GraspSampler`.
+    Selected by ``sampling.name``. Results of all plugins are merged.
     """
 
 

@@ -24,7 +24,13 @@ from taskgrasp_core.config import TrialSettings
 from taskgrasp_core.errors import ConfigError, TaskGraspError
 from taskgrasp_core.geometry import invert, make_pose, rot_z, transform_points
 from taskgrasp_core.plugins import Registry, factory_parameters
-from taskgrasp_core.protocols import FusionMethod, GripperModel, KeypointDetector, SimulatorBackend
+from taskgrasp_core.protocols import (
+    FusionMethod,
+    GraspSampler,
+    GripperModel,
+    KeypointDetector,
+    SimulatorBackend,
+)
 from taskgrasp_core.scoring import GraspFilter, Scorer, ScoringContext, normalised_weights
 from taskgrasp_core.types import (
     CameraSpec,
@@ -176,7 +182,7 @@ def _run_stages(
         gripper: GripperModel = registry.create(
             "grippers", settings.gripper.name, settings.gripper.settings, "gripper"
         )
-        sampler = registry.create(
+        sampler: GraspSampler = registry.create(
             "samplers", settings.sampling.name, settings.sampling.settings, "sampling"
         )
         weights = normalised_weights(settings.weights)

@@ -8,7 +8,7 @@ object through one of the protocols below. Nothing here names a simulator, netwo
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -18,6 +18,7 @@ from taskgrasp_core.types import (
     CameraSpec,
     ExecutionProtocol,
     ExecutionResult,
+    Generation,
     Grasp,
     GripperSpec,
     Keypoints3D,
@@ -25,6 +26,7 @@ from taskgrasp_core.types import (
     RGBDView,
     SceneSpec,
     SceneState,
+    ScoredGrasp,
     SurfaceCloud,
 )
 
@@ -113,4 +115,23 @@ class GripperModel(Protocol):
         Returns the grasp with its contacts, or None if the fingers do not both make contact,
         the body collides with the cloud, or any part goes below ``support_z_m``.
         """
+        ...
+
+
+@runtime_checkable
+class GraspSampler(Protocol):
+    """Generates scored grasp candidates on a cloud and refines the best."""
+
+    def generate(
+        self,
+        cloud: SurfaceCloud,
+        gripper: GripperModel,
+        support_z_m: float,
+        seed_weights: NDArray[np.float64] | None,
+        score: Callable[[Grasp], ScoredGrasp],
+        accept: Callable[[Grasp], bool],
+        rng: np.random.Generator,
+    ) -> Generation:
+        """Seeds drawn with ``seed_weights`` (uniform if None), closed with ``gripper``, kept if
+        ``accept``, scored with ``score``; ``Generation.best`` is the refined best or None."""
         ...

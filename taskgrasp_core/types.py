@@ -450,6 +450,16 @@ class ScoredGrasp:
 
 
 @dataclass(frozen=True)
+class Generation:
+    """What a sampler produced: every scored candidate and the refined best (None if none)."""
+
+    candidates: tuple[ScoredGrasp, ...]
+    best: ScoredGrasp | None
+    n_seeds: int
+    n_closed: int
+
+
+@dataclass(frozen=True)
 class ExecutionProtocol:
     """How a backend executes a grasp (paper: lift 10 cm, hold 10 s)."""
 
@@ -504,6 +514,7 @@ __all__: Sequence[str] = (
     "CameraSpec",
     "ExecutionProtocol",
     "ExecutionResult",
+    "Generation",
     "Grasp",
     "GripperSpec",
     "Keypoints3D",

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,20 +20,10 @@ from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.geometry import make_pose, rotation_about
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.protocols import GripperModel
-from taskgrasp_core.types import Grasp, ScoredGrasp, SurfaceCloud
+from taskgrasp_core.types import Generation, Grasp, ScoredGrasp, SurfaceCloud
 
 Float = NDArray[np.float64]
 WORLD_UP = np.array([0.0, 0.0, 1.0])
-
-
-@dataclass(frozen=True)
-class Generation:
-    """What a sampler produced: every scored candidate and the refined best (None if none)."""
-
-    candidates: tuple[ScoredGrasp, ...]
-    best: ScoredGrasp | None
-    n_seeds: int
-    n_closed: int
 
 
 def seed_frame(point: Float, normal: Float, tilt_rad: float, up: Float = WORLD_UP) -> Float:
