@@ -93,7 +93,8 @@ def _stage(record: TrialRecord, name: str) -> Iterator[None]:
             log.debug("stage %s failed:\n%s", name, traceback.format_exc())
         raise
     finally:
-        record.timings_s[name] = time.perf_counter() - t0
+        # A stage entered twice (the before/after pictures) accumulates its time.
+        record.timings_s[name] = record.timings_s.get(name, 0.0) + time.perf_counter() - t0
 
 
 def object_kwargs(

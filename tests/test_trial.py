@@ -222,3 +222,15 @@ def test_smoke_trial_on_pybullet_has_the_same_contract(tmp_path, compose):
         "grasp_generation",
         "execution",
     }
+
+
+def test_a_stage_entered_twice_accumulates_its_time(monkeypatch):
+    from taskgrasp_core import pipeline
+
+    ticks = iter([0.0, 1.0, 5.0, 7.5])
+    monkeypatch.setattr(pipeline.time, "perf_counter", lambda: next(ticks))
+    record = pipeline.TrialRecord(settings=None)  # type: ignore[arg-type]
+    for _ in range(2):
+        with pipeline._stage(record, "picture"):
+            pass
+    assert record.timings_s["picture"] == pytest.approx(1.0 + 2.5)
