@@ -292,13 +292,6 @@ class ObjectModel:
                 f"{self.class_name} has no keypoint {name!r}; have {list(self.keypoint_names)}"
             ) from None
 
-    @property
-    def vertex_rgba(self) -> Float:
-        """(V, 4) colour per vertex: the colour of the part of the last face that uses it."""
-        out = np.tile((0.6, 0.6, 0.6, 1.0), (len(self.vertices_obj), 1))
-        out[self.faces.reshape(-1)] = np.repeat(self.part_rgba[self.face_parts], 3, axis=0)
-        return out
-
 
 @dataclass(frozen=True)
 class SceneLayout:

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from taskgrasp_core.errors import InputError
+from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.geometry import invert
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import RGBDView, SurfaceCloud
@@ -49,8 +49,9 @@ class TsdfFusion:
         block_count: int = 1000,
         max_depth_std_m: float = 0.0,
     ) -> None:
-        if voxel_size_m <= 0 or sample_spacing_m <= 0:
-            raise InputError("fusion: voxel_size_m and sample_spacing_m must be positive")
+        for key, value in (("voxel_size_m", voxel_size_m), ("sample_spacing_m", sample_spacing_m)):
+            if value <= 0:
+                raise ConfigError(f"fusion.{key}: must be positive, got {value}")
         self.voxel_size_m = voxel_size_m
         self.trunc_voxel_multiplier = trunc_voxel_multiplier
         self.depth_max_m = depth_max_m

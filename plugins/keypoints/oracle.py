@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from taskgrasp_core.errors import InputError
+from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import Keypoints3D, ObjectModel, RGBDView
 
@@ -26,7 +26,7 @@ class OracleKeypoints:
 
     def __init__(self, *, noise_std_m: float = 0.0, seed: int = 0) -> None:
         if noise_std_m < 0:
-            raise InputError(f"keypoints.noise_std_m: must be >= 0, got {noise_std_m}")
+            raise ConfigError(f"keypoints.noise_std_m: must be >= 0, got {noise_std_m}")
         self.noise_std_m = noise_std_m
         self._rng = np.random.default_rng(seed)
 
