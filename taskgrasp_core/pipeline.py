@@ -125,16 +125,15 @@ def initial_object_pose(
     o = settings.object
     yaw = math.radians(rng.uniform(*o.yaw_range_deg))
     R = rot_z(yaw)
-    lowest = float((obj.vertices_obj @ R.T)[:, 2].min())
+    V = obj.vertices_obj @ R.T
     jitter = rng.uniform(-o.xy_jitter_m, o.xy_jitter_m, size=2)
     cx, cy = settings.layout.tray_center_xy_m
     # Centre the object's footprint, not its frame origin, on the tray.
-    footprint = (obj.vertices_obj @ R.T)[:, :2]
-    centre = 0.5 * (footprint.min(axis=0) + footprint.max(axis=0))
+    centre = 0.5 * (V[:, :2].min(axis=0) + V[:, :2].max(axis=0))
     t = (
         cx + jitter[0] - centre[0],
         cy + jitter[1] - centre[1],
-        settings.layout.support_z_m - lowest + 0.002,
+        settings.layout.support_z_m - float(V[:, 2].min()) + 0.002,
     )
     return make_pose(R, t)
 
