@@ -1,35 +1,690 @@
-"""``taskgrasp-report``: a table of outcomes over the result.json files of runs and sweeps.
+"""``taskgrasp-report``: the paper's Table I, with 95 % intervals, from runs and sweeps.
 
-Rows group trials by object class, task, simulator and fusion (configurable); columns are the
-paper's Table I measures: the share of trials with a stable grasp, and the share of stable
-grasps that suit the task. Unreadable or foreign JSON files are counted and skipped, so one
-damaged run does not hide the others.
+Reads every result.json under the given files and folders and writes the layout of Table I of
+the paper: one row per object class, three column groups (the baseline, the handover model, the
+tool-use model), each with the share of trials whose grasp was stable and the shares of stable
+grasps that suit handover and tool use. Per-instance tables follow. Every percentage carries its
+Wilson 95 % score interval and its counts; the paper's values stand beside ours when the trials
+follow the paper's protocol. Output: Markdown (stdout or ``--md``), CSV (``--csv``), JSON
+(``--json``), a bar chart PNG (``--chart``). ``--by`` keeps the older grouped table.
+
+One bad file never stops the report: an unreadable, truncated or malformed result.json is listed
+as damaged with the reason, and a sweep's job folder without a result.json (a crashed or killed
+trial) is listed as missing; the rest is counted. docs/report.md documents every option, the
+interval, the column mapping and the exit codes.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import io
 import json
+import math
+import os
 import sys
-from collections.abc import Iterable, Sequence
+import tempfile
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-GROUP_KEYS: dict[str, Any] = {
-    "object": lambda r: r["object"]["class"],
-    "instance": lambda r: r["object"]["instance"],
-    "task": lambda r: r["task"],
-    "sim": lambda r: r["sim"],
-    "fusion": lambda r: r["fusion"],
-    "gripper": lambda r: r["gripper"],
-    "keypoints": lambda r: r["keypoints_detector"],
+from taskgrasp_core.errors import InputError
+
+# Exit codes (docs/report.md).
+EXIT_OK = 0  # every result found was read, and no job of a sweep lacks its result
+EXIT_INCOMPLETE = (
+    1  # some result.json is damaged or missing (or none was found); the rest is reported
+)
+EXIT_USAGE = 2  # bad arguments: unknown --by key, a path that does not exist, an unwritable output
+
+STDERR_PROBLEMS = 20  # problems listed on stderr; the Markdown and --json list all
+Z_95 = 1.959963984540054  # standard normal quantile for a two-sided 95 % interval
+
+# Table I column groups, in the paper's order, and the measures of each group.
+MODELS = ("baseline", "handover", "tool_use")
+MODEL_TITLES = {"baseline": "baseline", "handover": "handover model", "tool_use": "tool-use model"}
+MEASURES = ("stable", "handover_ok", "tool_use_ok")
+MEASURE_TITLES = {
+    "stable": "stable %",
+    "handover_ok": "handover-ok % of stable",
+    "tool_use_ok": "tool-use-ok % of stable",
+}
+# The task a model was built for -> its column group. A cup's pour is the paper's tool use.
+MODEL_TASK_COLUMN = {"handover": "handover", "tool_use": "tool_use", "pour": "tool_use"}
+# Judged tasks read by each suitability measure, first found wins: a cup is judged for pour.
+MEASURE_TASKS = {"handover_ok": ("handover",), "tool_use_ok": ("pour", "tool_use")}
+
+# The paper's Table I (real robot, 30 trials per cell), percentages: stable, handover-ok,
+# tool-use-ok, for each column group.
+PAPER_TABLE_I: dict[str, dict[str, tuple[float, float, float]]] = {
+    "brush": {"baseline": (56.7, 52.9, 35.3), "handover": (83.3, 100.0, 0.0),
+              "tool_use": (90.0, 0.0, 100.0)},
+    "cup": {"baseline": (80.0, 83.3, 12.5), "handover": (80.0, 95.8, 4.2),
+            "tool_use": (76.7, 0.0, 82.6)},
+    "dustpan": {"baseline": (86.7, 100.0, 0.0), "handover": (96.7, 100.0, 0.0),
+                "tool_use": (96.7, 0.0, 100.0)},
+    "screwdriver": {"baseline": (83.3, 12.0, 72.0), "handover": (80.0, 91.7, 0.0),
+                    "tool_use": (83.3, 0.0, 96.0)},
+    "spoon": {"baseline": (70.0, 52.4, 47.6), "handover": (90.0, 88.9, 11.1),
+              "tool_use": (90.0, 0.0, 100.0)},
+}  # fmt: skip
+# The paper's protocol (Section IV-A): lift 10 cm, hold 10 s, a parallel-jaw gripper, three
+# example objects per class (our canonical instances).
+PAPER_LIFT_HEIGHT_M = 0.1
+PAPER_HOLD_TIME_S = 10.0
+PAPER_GRIPPER = "panda"
+PAPER_INSTANCES = ("canonical_0", "canonical_1", "canonical_2")
+
+STATUSES = ("ok", "no_grasp", "error")
+# Config keys that do not change the grasp a trial executes (what it writes, whether it resumed).
+_NOT_GRASP_KEYS = ("output", "resume")
+
+
+class DamagedResultError(InputError):
+    """A result.json could not be read, or lacks a key (or a type) the report needs."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Statistics
+# ---------------------------------------------------------------------------------------------
+
+
+def wilson_interval(k: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval of a proportion ``k / n``, as fractions in [0, 1].
+
+    ``centre = (k + z²/2) / (n + z²)``, ``half = z / (n + z²) · sqrt(k (n - k) / n + z²/4)``;
+    the interval is ``centre ± half``. Unlike the normal approximation it stays inside [0, 1]
+    and is not empty at 0/n or n/n, which Table I's cells often are.
+
+    >>> [round(x, 3) for x in wilson_interval(8, 10)]
+    [0.49, 0.943]
+    """
+    if n <= 0 or not 0 <= k <= n:
+        raise ValueError(f"wilson_interval: need 0 <= k <= n and n > 0; got k={k}, n={n}")
+    z2 = z * z
+    centre = (k + z2 / 2.0) / (n + z2)
+    half = z / (n + z2) * math.sqrt(k * (n - k) / n + z2 / 4.0)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class Proportion:
+    """``k`` of ``n`` trials; percentage and Wilson 95 % interval are None when ``n == 0``."""
+
+    k: int
+    n: int
+
+    @property
+    def percent(self) -> float | None:
+        """100 k / n."""
+        return None if self.n == 0 else 100.0 * self.k / self.n
+
+    @property
+    def interval_percent(self) -> tuple[float, float] | None:
+        """The Wilson 95 % interval in percent."""
+        if self.n == 0:
+            return None
+        lo, hi = wilson_interval(self.k, self.n)
+        return 100.0 * lo, 100.0 * hi
+
+    def cell(self) -> str:
+        """``50.0 [9.5, 90.5] 1/2``, or ``-`` without trials."""
+        if self.n == 0:
+            return "-"
+        lo, hi = self.interval_percent or (0.0, 0.0)
+        return f"{self.percent:.1f} [{lo:.1f}, {hi:.1f}] {self.k}/{self.n}"
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading one result.json
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Trial:
+    """What the report needs from one readable result.json.
+
+    ``judgements`` maps each task judged to its definite verdict (tasks judged ``null`` are
+    left out). ``column`` is the Table I column group, or None with the reason in
+    ``column_note``. Trials with the same ``grasp_key`` executed the same grasp (the baseline
+    run once per task), so Table I counts them once. ``off_protocol`` lists how the trial
+    departs from the paper's protocol; empty when it follows it.
+    """
+
+    path: Path
+    status: str
+    object_class: str
+    instance: str
+    task: str
+    sim: str
+    fusion: str
+    gripper: str
+    keypoints: str
+    stable: bool
+    failed: bool
+    judgements: Mapping[str, bool]
+    column: str | None
+    column_note: str
+    grasp_key: str
+    wall_s: float
+    off_protocol: tuple[str, ...]
+
+
+def _type_name(value: object) -> str:
+    return "null" if value is None else type(value).__name__
+
+
+def _field(node: Mapping[str, Any], key: str, kinds: tuple[type, ...], where: str) -> Any:
+    """``node[key]`` when it has one of ``kinds`` (a bool is not a number), else the reason."""
+    if key not in node:
+        raise DamagedResultError(f"missing key {where}{key}")
+    value = node[key]
+    is_bool = isinstance(value, bool)
+    if not isinstance(value, kinds) or (is_bool and bool not in kinds):
+        want = " or ".join("null" if k is type(None) else k.__name__ for k in kinds)
+        raise DamagedResultError(
+            f"{where}{key}: expected {want}, got {_type_name(value)} {json.dumps(value)[:60]}"
+        )
+    return value
+
+
+def _judgements(result: Mapping[str, Any], task: str) -> dict[str, bool]:
+    """Verdicts per task: ``judgements`` when present, else the trial's own task."""
+    raw = result.get("judgements")
+    if raw is None:
+        suitable = _field(result, "task_suitable", (bool, type(None)), "")
+        return {} if suitable is None else {task: suitable}
+    if not isinstance(raw, dict):
+        raise DamagedResultError(f"judgements: expected an object, got {_type_name(raw)}")
+    out: dict[str, bool] = {}
+    for name, verdict in raw.items():
+        if not isinstance(verdict, dict):
+            raise DamagedResultError(
+                f"judgements.{name}: expected an object, got {_type_name(verdict)}"
+            )
+        suitable = _field(verdict, "suitable", (bool, type(None)), f"judgements.{name}.")
+        if suitable is not None:
+            out[str(name)] = suitable
+    return out
+
+
+def table_column(
+    constraints: Mapping[str, Any], object_class: str, task: str
+) -> tuple[str | None, str]:
+    """The Table I column group of a trial, or None and why it has none.
+
+    ``baseline`` when ``constraints.name`` is ``baseline``; otherwise the task of the model
+    the trial planned with: ``constraints.model`` (``"<class>/<task>"``; null or absent means
+    the trial's own class and task): handover -> ``handover``, tool_use or pour -> ``tool_use``.
+    """
+    name = _field(constraints, "name", (str,), "config.constraints.")
+    if name == "baseline":
+        return "baseline", ""
+    model = (
+        _field(constraints, "model", (str, type(None)), "config.constraints.")
+        if ("model" in constraints)
+        else None
+    )
+    model = model or f"{object_class}/{task}"
+    model_task = model.rpartition("/")[2]
+    column = MODEL_TASK_COLUMN.get(model_task)
+    if column is None:
+        return None, f"model {model!r} is for task {model_task!r}, which has no Table I column"
+    return column, ""
+
+
+def _grasp_key(config: Mapping[str, Any], task_free: bool) -> str:
+    """Identity of the executed grasp: the config, less what does not change it."""
+    drop = set(_NOT_GRASP_KEYS) | ({"task"} if task_free else set())
+    return json.dumps({k: v for k, v in config.items() if k not in drop}, sort_keys=True)
+
+
+def _off_protocol(
+    config: Mapping[str, Any], object_class: str, instance: str, gripper: str
+) -> tuple[str, ...]:
+    """How a trial departs from the paper's protocol (empty when it follows it)."""
+    out = []
+    if object_class not in PAPER_TABLE_I:
+        out.append(f"class {object_class} is not in Table I")
+    if instance not in PAPER_INSTANCES:
+        out.append(f"instance {instance} is not one of the paper's objects {list(PAPER_INSTANCES)}")
+    if gripper != PAPER_GRIPPER:
+        out.append(f"gripper {gripper} (the paper: {PAPER_GRIPPER})")
+    ex = config.get("execution")
+    ex = ex if isinstance(ex, dict) else {}
+    for key, paper in (("lift_height_m", PAPER_LIFT_HEIGHT_M), ("hold_time_s", PAPER_HOLD_TIME_S)):
+        value = ex.get(key)
+        ok = isinstance(value, int | float) and math.isclose(float(value), paper, rel_tol=1e-9)
+        if not ok:
+            out.append(f"execution.{key}={value} (the paper: {paper})")
+    return tuple(out)
+
+
+def read_trial(path: Path) -> Trial:
+    """One result.json as a :class:`Trial`; :class:`DamagedResultError` says what is wrong."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DamagedResultError(f"cannot read: {exc}") from exc
+    try:
+        result = json.loads(text)
+    except json.JSONDecodeError as exc:
+        # An unterminated string or a stop at the very end: the writer was cut off.
+        cut = "Unterminated" in exc.msg or exc.pos >= len(text.rstrip())
+        raise DamagedResultError(
+            f"not valid JSON{' (truncated?)' if cut else ''}: {exc.msg} "
+            f"(line {exc.lineno}, column {exc.colno})"
+        ) from exc
+    if not isinstance(result, dict):
+        raise DamagedResultError(f"expected a JSON object, got {_type_name(result)}")
+    status = _field(result, "status", (str,), "")
+    if status not in STATUSES:
+        raise DamagedResultError(f"status: expected one of {list(STATUSES)}, got {status!r}")
+    obj = _field(result, "object", (dict,), "")
+    object_class = _field(obj, "class", (str,), "object.")
+    instance = _field(obj, "instance", (str,), "object.")
+    task = _field(result, "task", (str,), "")
+    names = {
+        k: _field(result, k, (str,), "") for k in ("sim", "fusion", "gripper", "keypoints_detector")
+    }
+    execution = _field(result, "execution", (dict, type(None)), "")
+    if execution is None and status == "ok":
+        raise DamagedResultError("execution: null in a trial with status ok")
+    stable = failed = False
+    if execution is not None:
+        stable = _field(execution, "stable", (bool,), "execution.")
+        failed = (
+            bool(_field(execution, "failed", (bool,), "execution."))
+            if ("failed" in execution)
+            else False
+        )
+    timings = _field(result, "timings_s", (dict,), "")
+    wall_s = 0.0
+    for stage, seconds in timings.items():
+        seconds = _field(timings, stage, (int, float), "timings_s.")
+        if not math.isfinite(seconds):
+            raise DamagedResultError(f"timings_s.{stage}: not a finite number: {seconds}")
+        wall_s += float(seconds)
+    judgements = _judgements(result, task)
+    config = _field(result, "config", (dict,), "")
+    constraints = _field(config, "constraints", (dict,), "config.")
+    column, note = table_column(constraints, object_class, task)
+    task_free = column == "baseline" or bool(constraints.get("model"))
+    return Trial(
+        path=path,
+        status=status,
+        object_class=object_class,
+        instance=instance,
+        task=task,
+        sim=names["sim"],
+        fusion=names["fusion"],
+        gripper=names["gripper"],
+        keypoints=names["keypoints_detector"],
+        stable=stable and status == "ok",
+        failed=failed,
+        judgements=judgements,
+        column=column,
+        column_note=note,
+        grasp_key=_grasp_key(config, task_free),
+        wall_s=wall_s,
+        off_protocol=_off_protocol(config, object_class, instance, names["gripper"]),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Finding results, and the jobs of a sweep that have none
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A trial the report could not count: ``damaged`` (a bad result.json) or ``missing``."""
+
+    kind: str
+    path: Path
+    reason: str
+
+
+@dataclass
+class Scan:
+    """The trials read and the problems met under the given paths."""
+
+    trials: list[Trial] = field(default_factory=list)
+    problems: list[Problem] = field(default_factory=list)
+
+    @property
+    def damaged(self) -> list[Problem]:
+        """Result files that exist but could not be used."""
+        return [p for p in self.problems if p.kind == "damaged"]
+
+    @property
+    def missing(self) -> list[Problem]:
+        """Jobs of a sweep (or runs) without a result.json."""
+        return [p for p in self.problems if p.kind == "missing"]
+
+    @property
+    def expected(self) -> int:
+        """Every trial found or known to be due: read, damaged or missing."""
+        return len(self.trials) + len(self.problems)
+
+    def summary(self) -> str:
+        """``N of M trials have results (...)``."""
+        parts = [f"{len(self.damaged)} damaged", f"{len(self.missing)} missing"]
+        return f"{len(self.trials)} of {self.expected} trials have results ({', '.join(parts)})"
+
+
+def _read_overrides(job_dir: Path) -> tuple[str, ...] | None:
+    """A Hydra job's overrides (``.hydra/overrides.yaml``), or None when unreadable."""
+    import yaml
+
+    try:
+        data = yaml.safe_load((job_dir / ".hydra" / "overrides.yaml").read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return None
+    return tuple(str(x) for x in data) if isinstance(data, list) else None
+
+
+def expected_jobs(multirun_yaml: Path) -> list[tuple[str, ...]] | None:
+    """The override lists of every job of a basic-sweeper multirun, from its multirun.yaml.
+
+    Hydra's basic sweeper expands ``hydra.sweeper.params`` and then the command line's task
+    overrides into their cartesian product; this calls the same expansion. None when the file
+    cannot be read, the sweep used another sweeper, or the expansion fails (a glob sweep, a
+    Hydra without that function): the report then counts job folders only.
+    """
+    import yaml
+
+    try:
+        hydra = yaml.safe_load(multirun_yaml.read_text())["hydra"]
+        sweeper = hydra.get("sweeper") or {}
+        if not str(sweeper.get("_target_", "")).endswith("BasicSweeper"):
+            return None
+        params = sweeper.get("params") or {}
+        args = [f"{k}={v}" for k, v in params.items()] + list(hydra["overrides"]["task"])
+        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        overrides = OverridesParser.create().parse_overrides(args)
+        batches = BasicSweeper.split_arguments(overrides, None)
+        return [tuple(job) for batch in batches for job in batch]
+    except Exception:  # any failure here only costs the never-started check
+        return None
+
+
+def _shared(jobs: Iterable[tuple[str, ...] | None]) -> set[str]:
+    """Overrides every one of several jobs has (a sweep's fixed settings); empty for one job."""
+    lists = [set(j) for j in jobs if j is not None]
+    return set.intersection(*lists) if len(lists) > 1 else set()
+
+
+def _said(overrides: tuple[str, ...] | None, shared: set[str]) -> str:
+    if overrides is None:
+        return "overrides unreadable"
+    return "overrides: " + (" ".join(o for o in overrides if o not in shared) or "(none)")
+
+
+def _missing_jobs(roots: Iterable[Path], results: set[Path]) -> list[Problem]:
+    """Job folders (those with ``.hydra/overrides.yaml``) without a result.json, and jobs that
+    a sweep's multirun.yaml expects but that have no folder. Each is named by the overrides
+    that set it apart from the other jobs."""
+    problems: list[Problem] = []
+    job_dirs: dict[Path, tuple[str, ...] | None] = {}
+    sweeps: set[Path] = set()
+    for root in roots:
+        for marker in root.rglob("overrides.yaml"):
+            if marker.parent.name == ".hydra":
+                job = marker.parent.parent.resolve()
+                job_dirs[job] = _read_overrides(job)
+        sweeps.update(p.resolve() for p in root.rglob("multirun.yaml"))
+    shared = _shared(job_dirs.values())
+    for job in sorted(job_dirs):
+        if job / "result.json" not in results:
+            reason = "job folder has no result.json (crashed, killed or still running)"
+            problems.append(Problem("missing", job, f"{reason}; {_said(job_dirs[job], shared)}"))
+    for sweep in sorted(sweeps):
+        jobs = expected_jobs(sweep)
+        if jobs is None:
+            continue
+        have = {o for d, o in job_dirs.items() if d.is_relative_to(sweep.parent) and o}
+        if have and not have & set(jobs):
+            continue  # the folders name their jobs differently: trust the folders only
+        sweep_shared = _shared(jobs)
+        for i, overrides in enumerate(jobs):
+            if overrides not in have:
+                reason = f"job {i} of the sweep has no folder (never started)"
+                said = _said(overrides, sweep_shared)
+                problems.append(Problem("missing", sweep.parent, f"{reason}; {said}"))
+    return problems
+
+
+def scan(paths: Iterable[Path]) -> Scan:
+    """Read every result.json under ``paths`` (files or folders) and find the missing ones.
+
+    Raises FileNotFoundError for a path that does not exist.
+    """
+    files: list[Path] = []
+    roots: list[Path] = []
+    for p in paths:
+        if p.is_file():
+            files.append(p)
+        elif p.is_dir():
+            files.extend(sorted(p.rglob("result.json")))
+            roots.append(p)
+        else:
+            raise FileNotFoundError(f"taskgrasp-report: no such file or folder: {p}")
+    out = Scan()
+    seen: set[Path] = set()
+    for f in files:
+        if f.resolve() in seen:
+            continue
+        seen.add(f.resolve())
+        try:
+            out.trials.append(read_trial(f))
+        except DamagedResultError as exc:
+            out.problems.append(Problem("damaged", f, str(exc)))
+    out.problems.extend(_missing_jobs(roots, {f.parent / "result.json" for f in seen}))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Table I
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Grasp:
+    """One executed grasp: the first trial of its ``grasp_key``, and every task judged."""
+
+    first: Trial
+    judgements: dict[str, bool]
+    trials: int = 1
+
+
+@dataclass
+class ModelCells:
+    """One column group of one row: its three proportions, errors, and the paper's values."""
+
+    stable: Proportion
+    handover_ok: Proportion
+    tool_use_ok: Proportion
+    errors: int
+    paper: tuple[float, float, float] | None
+    off_protocol: tuple[str, ...]
+
+    def get(self, measure: str) -> Proportion:
+        """The proportion of a measure in :data:`MEASURES`."""
+        value: Proportion = getattr(self, measure)
+        return value
+
+
+@dataclass
+class TableOne:
+    """Table I: ``rows[key][model]`` with key ``(class,)`` or ``(class, instance)``."""
+
+    key_names: tuple[str, ...]
+    rows: dict[tuple[str, ...], dict[str, ModelCells]]
+    notes: list[str]
+
+
+def _merge_grasps(trials: Iterable[Trial], notes: list[str]) -> list[_Grasp]:
+    """Trials of the same grasp (baseline per task, reruns) as one grasp, judged for all."""
+    grasps: dict[str, _Grasp] = {}
+    for t in sorted(trials, key=lambda t: str(t.path)):
+        g = grasps.get(t.grasp_key)
+        if g is None:
+            grasps[t.grasp_key] = _Grasp(t, dict(t.judgements))
+            continue
+        g.trials += 1
+        if (t.status, t.stable) != (g.first.status, g.first.stable):
+            notes.append(
+                f"{t.path} repeats the grasp of {g.first.path} with another outcome "
+                f"({t.status}, stable={t.stable}); the first is counted"
+            )
+        for task, verdict in t.judgements.items():
+            if g.judgements.setdefault(task, verdict) != verdict:
+                notes.append(
+                    f"{t.path}: {task} judged {verdict}, unlike the same grasp in "
+                    f"{g.first.path}; the first is counted"
+                )
+    merged = sum(g.trials - 1 for g in grasps.values())
+    if merged:
+        notes.append(
+            f"{merged} trials repeat another trial's grasp (the baseline run once per "
+            f"task, or a rerun) and were counted once, with every task judged"
+        )
+    return list(grasps.values())
+
+
+def _verdict(judgements: Mapping[str, bool], measure: str) -> bool | None:
+    for task in MEASURE_TASKS[measure]:
+        if task in judgements:
+            return judgements[task]
+    return None
+
+
+def table_one(trials: Sequence[Trial], by_instance: bool = False, paper: str = "auto") -> TableOne:
+    """Table I over ``trials``: rows per class (or class and instance), cells per column group.
+
+    Stability is over the grasps with an outcome (status ok or no_grasp; a trial that ended in
+    an error is counted apart); suitability over the stable grasps judged for that task.
+    ``paper``: ``auto`` shows the paper's values for class rows whose trials follow the paper's
+    protocol, ``show`` always, ``hide`` never.
+    """
+    notes: list[str] = []
+    outside = [t for t in trials if t.column is None]
+    for t in outside:
+        notes.append(f"{t.path}: not in Table I: {t.column_note}")
+    grasps = _merge_grasps((t for t in trials if t.column is not None), notes)
+    groups: dict[tuple[str, ...], dict[str, list[_Grasp]]] = {}
+    for g in grasps:
+        t = g.first
+        key: tuple[str, ...] = (t.object_class, t.instance) if by_instance else (t.object_class,)
+        groups.setdefault(key, {}).setdefault(str(t.column), []).append(g)
+    rows: dict[tuple[str, ...], dict[str, ModelCells]] = {}
+    for key in sorted(groups):
+        rows[key] = {}
+        for model in MODELS:
+            gs = groups[key].get(model, [])
+            done = [g for g in gs if g.first.status != "error"]
+            stable = [g for g in done if g.first.stable]
+            cells: dict[str, Proportion] = {"stable": Proportion(len(stable), len(done))}
+            for measure in ("handover_ok", "tool_use_ok"):
+                verdicts = [v for g in stable if (v := _verdict(g.judgements, measure)) is not None]
+                cells[measure] = Proportion(sum(verdicts), len(verdicts))
+            off = tuple(sorted({r for g in gs for r in g.first.off_protocol}))
+            values = PAPER_TABLE_I.get(key[0], {}).get(model)
+            show = values is not None and not by_instance and paper != "hide"
+            show = show and (paper == "show" or (bool(gs) and not off))
+            if values is not None and gs and off and paper == "auto" and not by_instance:
+                notes.append(
+                    f"{key[0]}, {MODEL_TITLES[model]}: the paper's values are not shown: "
+                    f"{'; '.join(off)}"
+                )
+            rows[key][model] = ModelCells(
+                stable=cells["stable"],
+                handover_ok=cells["handover_ok"],
+                tool_use_ok=cells["tool_use_ok"],
+                errors=len(gs) - len(done),
+                paper=values if show else None,
+                off_protocol=off,
+            )
+    names = ("class", "instance") if by_instance else ("class",)
+    return TableOne(names, rows, notes)
+
+
+def table_one_markdown(table: TableOne) -> str:
+    """Table I as Markdown: a cell is ``% [95 % interval] k/n``, then the paper's value."""
+    head = [*table.key_names]
+    for model in MODELS:
+        head += [f"{MODEL_TITLES[model]}: {MEASURE_TITLES[m]}" for m in MEASURES]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for key, models in table.rows.items():
+        cells = list(key)
+        for model in MODELS:
+            mc = models[model]
+            for i, measure in enumerate(MEASURES):
+                text = mc.get(measure).cell()
+                if mc.paper is not None:
+                    text += f" (paper {mc.paper[i]:.1f})"
+                if measure == "stable" and mc.errors:
+                    text += f", {mc.errors} errors"
+                cells.append(text)
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def table_one_records(table: TableOne, name: str) -> list[dict[str, Any]]:
+    """One record per cell (the CSV and JSON form): counts, percentage, interval, paper."""
+    out: list[dict[str, Any]] = []
+    for key, models in table.rows.items():
+        for model in MODELS:
+            mc = models[model]
+            for i, measure in enumerate(MEASURES):
+                p = mc.get(measure)
+                lo, hi = p.interval_percent or (None, None)
+                out.append(
+                    {
+                        "table": name,
+                        "class": key[0],
+                        "instance": key[1] if len(key) > 1 else "",
+                        "model": model,
+                        "measure": measure,
+                        "k": p.k,
+                        "n": p.n,
+                        "percent": _round(p.percent),
+                        "ci95_low": _round(lo),
+                        "ci95_high": _round(hi),
+                        "paper_percent": None if mc.paper is None else mc.paper[i],
+                        "errors": mc.errors,
+                    }
+                )
+    return out
+
+
+def _round(x: float | None) -> float | None:
+    return None if x is None else round(x, 2)
+
+
+# ---------------------------------------------------------------------------------------------
+# The grouped table (--by)
+# ---------------------------------------------------------------------------------------------
+
+GROUP_KEYS: dict[str, Callable[[Trial, str], str]] = {
+    "object": lambda t, task: t.object_class,
+    "instance": lambda t, task: t.instance,
+    "task": lambda t, task: task,
+    "sim": lambda t, task: t.sim,
+    "fusion": lambda t, task: t.fusion,
+    "gripper": lambda t, task: t.gripper,
+    "keypoints": lambda t, task: t.keypoints,
+    "model": lambda t, task: t.column or "-",
 }
 
 
 @dataclass
 class Row:
-    """Counts for one group of trials."""
+    """Counts for one group of trials of the grouped table."""
 
     key: tuple[str, ...]
     trials: int = 0
@@ -41,103 +696,355 @@ class Row:
     errors: int = 0
     wall_s: list[float] = field(default_factory=list)
 
-    def add(self, result: dict[str, Any]) -> None:
-        """Count one result.json."""
+    def add(self, trial: Trial, task: str) -> None:
+        """Count one trial, judged for ``task``."""
         self.trials += 1
-        self.wall_s.append(float(sum(result.get("timings_s", {}).values())))
-        status = result.get("status")
-        if status == "error":
+        self.wall_s.append(trial.wall_s)
+        if trial.status == "error":
             self.errors += 1
             return
-        if status == "no_grasp":
+        if trial.status == "no_grasp":
             self.no_grasp += 1
             return
-        ex = result.get("execution") or {}
-        if ex.get("failed"):
-            self.failed += 1
-        if ex.get("stable"):
+        self.failed += int(trial.failed)
+        if trial.stable:
             self.stable += 1
-            if result.get("task_suitable") is not None:
+            if task in trial.judgements:
                 self.judged += 1
-                self.suitable += int(bool(result["task_suitable"]))
+                self.suitable += int(trial.judgements[task])
+
+    @property
+    def stability(self) -> Proportion:
+        """Stable among the trials with an outcome (errors apart)."""
+        return Proportion(self.stable, self.trials - self.errors)
+
+    @property
+    def suitability(self) -> Proportion:
+        """Suitable among the stable trials judged."""
+        return Proportion(self.suitable, self.judged)
 
 
-def find_results(paths: Iterable[Path]) -> list[Path]:
-    """Every result.json under the given files or folders, sorted."""
-    out: list[Path] = []
-    for p in paths:
-        if p.is_file():
-            out.append(p)
-        elif p.is_dir():
-            out.extend(sorted(p.rglob("result.json")))
-        else:
-            raise FileNotFoundError(f"taskgrasp-report: no such file or folder: {p}")
-    return out
+def group_rows(trials: Iterable[Trial], by: Sequence[str]) -> list[Row]:
+    """Rows grouped by the ``by`` keys of :data:`GROUP_KEYS`.
 
-
-def summarise(files: Iterable[Path], by: Sequence[str]) -> tuple[list[Row], list[str]]:
-    """Rows grouped by the ``by`` keys, and the files that could not be read."""
+    With ``task`` among the keys, a trial judged for several tasks counts once under each;
+    otherwise once, judged for its own task.
+    """
     rows: dict[tuple[str, ...], Row] = {}
-    skipped: list[str] = []
-    for f in files:
-        try:
-            result = json.loads(f.read_text())
-            key = tuple(str(GROUP_KEYS[k](result)) for k in by)
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            skipped.append(f"{f}: {type(exc).__name__}: {exc}")
-            continue
-        rows.setdefault(key, Row(key)).add(result)
-    return [rows[k] for k in sorted(rows)], skipped
+    for t in trials:
+        tasks = (sorted(t.judgements) or [t.task]) if "task" in by else [t.task]
+        for task in tasks:
+            key = tuple(GROUP_KEYS[k](t, task) for k in by)
+            rows.setdefault(key, Row(key)).add(t, task)
+    return [rows[k] for k in sorted(rows)]
 
 
-def _pct(num: int, den: int) -> str:
-    return "-" if den == 0 else f"{100.0 * num / den:.1f}"
-
-
-def markdown(rows: Sequence[Row], by: Sequence[str]) -> str:
-    """The table as Markdown. Suitability is a percentage of the judged stable grasps."""
-    head = [*by, "trials", "stable %", "task-suitable % of stable", "no grasp", "failed", "errors",
-            "wall s/trial"]  # fmt: skip
+def rows_markdown(rows: Sequence[Row], by: Sequence[str]) -> str:
+    """The grouped table as Markdown; suitability is a percentage of the judged stable grasps."""
+    head = [
+        *by,
+        "trials",
+        "stable %",
+        "task-suitable % of stable",
+        "no grasp",
+        "failed",
+        "errors",
+        "wall s/trial",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         wall = sum(r.wall_s) / len(r.wall_s) if r.wall_s else 0.0
-        cells = [*r.key, str(r.trials), _pct(r.stable, r.trials), _pct(r.suitable, r.judged),
-                 str(r.no_grasp), str(r.failed), str(r.errors), f"{wall:.2f}"]  # fmt: skip
+        cells = [
+            *r.key,
+            str(r.trials),
+            r.stability.cell(),
+            r.suitability.cell(),
+            str(r.no_grasp),
+            str(r.failed),
+            str(r.errors),
+            f"{wall:.2f}",
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
+def rows_records(rows: Sequence[Row], by: Sequence[str]) -> list[dict[str, Any]]:
+    """One record per row (the CSV and JSON form of the grouped table)."""
+    out = []
+    for r in rows:
+        rec: dict[str, Any] = dict(zip(by, r.key, strict=True))
+        for k in ("trials", "stable", "suitable", "judged", "no_grasp", "failed", "errors"):
+            rec[k] = getattr(r, k)
+        for name, p in (("stable", r.stability), ("suitable", r.suitability)):
+            lo, hi = p.interval_percent or (None, None)
+            rec |= {
+                f"{name}_percent": _round(p.percent),
+                f"{name}_ci95_low": _round(lo),
+                f"{name}_ci95_high": _round(hi),
+            }
+        rec["wall_s_mean"] = _round(sum(r.wall_s) / len(r.wall_s)) if r.wall_s else None
+        out.append(rec)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Chart
+# ---------------------------------------------------------------------------------------------
+
+MODEL_COLOURS = {"baseline": "#7f7f7f", "handover": "#1f77b4", "tool_use": "#d62728"}
+
+
+def chart(table: TableOne, path: Path, title: str, subtitle: str = "") -> None:
+    """Bar chart of Table I: one panel per measure, classes along x, one bar per column group
+    with its Wilson 95 % interval as an error bar and ``k/n`` above it, the paper's values as
+    yellow diamonds. Drawn on a bare Agg canvas: no pyplot state, no display needed."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    keys = list(table.rows)
+    fig = Figure(figsize=(max(8.0, 2.0 * len(keys) + 1.5), 10.0), dpi=110)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(MEASURES), 1, sharex=True)
+    width = 0.27
+    for ax, measure in zip(axes, MEASURES, strict=True):
+        for j, model in enumerate(MODELS):
+            for i, key in enumerate(keys):
+                mc = table.rows[key][model]
+                prop = mc.get(measure)
+                x = i + (j - 1) * width
+                if prop.n == 0:
+                    ax.text(
+                        x,
+                        1.5,
+                        "no\ntrials",
+                        ha="center",
+                        va="bottom",
+                        fontsize=6.5,
+                        color="#666666",
+                    )
+                    continue
+                pct = prop.percent or 0.0
+                lo, hi = prop.interval_percent or (pct, pct)
+                ax.bar(
+                    x,
+                    pct,
+                    width * 0.9,
+                    color=MODEL_COLOURS[model],
+                    yerr=[[pct - lo], [hi - pct]],
+                    capsize=3,
+                    error_kw={"elinewidth": 1.0, "ecolor": "black"},
+                )
+                paper = None if mc.paper is None else mc.paper[MEASURES.index(measure)]
+                label_y = hi + 1.5
+                if paper is not None and paper > hi - 6:
+                    label_y = max(label_y, paper + 4.0)  # above the diamond, not under it
+                ax.text(x, label_y, f"{prop.k}/{prop.n}", ha="center", va="bottom", fontsize=7)
+                if paper is not None:
+                    ax.plot(
+                        x,
+                        paper,
+                        marker="D",
+                        markersize=6,
+                        color="black",
+                        markerfacecolor="yellow",
+                        linestyle="none",
+                    )
+        ax.set_xlim(-0.5, len(keys) - 0.5)
+        ax.set_ylim(0, 114)
+        ax.set_yticks(range(0, 101, 25))
+        ax.set_ylabel(MEASURE_TITLES[measure])
+        ax.grid(axis="y", alpha=0.3)
+        ax.set_axisbelow(True)
+        for i in range(1, len(keys)):
+            ax.axvline(i - 0.5, color="#cccccc", linewidth=0.8)
+    axes[-1].set_xticks(range(len(keys)), [" / ".join(k) for k in keys], fontsize=10)
+    handles: list[Any] = [Patch(color=MODEL_COLOURS[m], label=MODEL_TITLES[m]) for m in MODELS]
+    handles.append(
+        Line2D(
+            [],
+            [],
+            marker="D",
+            color="black",
+            markerfacecolor="yellow",
+            linestyle="none",
+            label="paper (real robot)",
+        )
+    )
+    handles.append(Line2D([], [], color="black", label="Wilson 95 % interval"))
+    fig.suptitle(title, fontsize=13)
+    top = 0.935 if subtitle else 0.955
+    if subtitle:
+        fig.text(0.5, 0.948, subtitle, ha="center", fontsize=9, color="#333333")
+    fig.legend(
+        handles=handles,
+        loc="upper center",
+        ncol=5,
+        fontsize=9,
+        frameon=False,
+        bbox_to_anchor=(0.5, top),
+    )
+    fig.tight_layout(rect=(0, 0, 1, top - 0.025))
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    _write_atomic(path, buf.getvalue())
+
+
+# ---------------------------------------------------------------------------------------------
+# Output and the console script
+# ---------------------------------------------------------------------------------------------
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    """Write a regular file by way of a temporary file beside it and a rename, so a reader
+    never sees half a file. A symlink is written through to its target; a path that is not a
+    regular file (``/dev/stdout``, a pipe, ``/dev/null``) is written in place, never replaced.
+    """
+    path = path.resolve()
+    if path.exists() and not path.is_file():
+        with path.open("wb") as f:
+            f.write(data)
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _csv(records: Sequence[Mapping[str, Any]]) -> str:
+    buf = io.StringIO()
+    if records:
+        writer = csv.DictWriter(buf, fieldnames=list(records[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows({k: "" if v is None else v for k, v in r.items()} for r in records)
+    return buf.getvalue()
+
+
+def _problems_markdown(result: Scan, notes: Sequence[str]) -> str:
+    lines = [f"{result.summary()}."]
+    errors = [t for t in result.trials if t.status == "error"]
+    if errors:
+        lines.append(
+            f"{len(errors)} trials ended in an error (not counted in any percentage): "
+            + ", ".join(str(t.path.parent) for t in errors)
+        )
+    if result.problems:
+        lines += ["", "Trials without a usable result:", ""]
+        lines += [f"- {p.kind}: {p.path}: {p.reason}" for p in result.problems]
+    if notes:
+        lines += ["", "Notes:", ""] + [f"- {n}" for n in notes]
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console script: ``taskgrasp-report [--by object,task] PATH...``."""
-    parser = argparse.ArgumentParser(prog="taskgrasp-report", description=__doc__)
-    parser.add_argument("paths", nargs="+", type=Path, help="result.json files or run folders")
+    """Console script: ``taskgrasp-report [options] PATH...`` (docs/report.md)."""
+    parser = argparse.ArgumentParser(
+        prog="taskgrasp-report",
+        description="Table I of the paper, with Wilson 95 %% intervals, from result.json files.",
+        epilog="Exit codes: 0 every result found was read; 1 some result.json is damaged or "
+        "missing (the rest is reported); 2 bad arguments. See docs/report.md.",
+    )
+    parser.add_argument(
+        "paths", nargs="+", type=Path, help="result.json files or run/sweep folders"
+    )
     parser.add_argument(
         "--by",
-        default="object,task,sim,fusion",
-        help=f"comma-separated grouping keys from {sorted(GROUP_KEYS)}",
+        default=None,
+        help="instead of Table I, a table grouped by these "
+        f"comma-separated keys from {sorted(GROUP_KEYS)}",
     )
-    parser.add_argument("--json", action="store_true", help="print rows as JSON")
-    args = parser.parse_args(argv)
-    by = [k.strip() for k in args.by.split(",") if k.strip()]
+    parser.add_argument(
+        "--md", type=Path, metavar="FILE", help="write the Markdown here, not stdout"
+    )
+    parser.add_argument("--csv", type=Path, metavar="FILE", help="write every cell as a CSV row")
+    parser.add_argument(
+        "--chart", type=Path, metavar="FILE", help="write a bar chart PNG of Table I"
+    )
+    parser.add_argument("--json", action="store_true", help="print the cells as JSON, not Markdown")
+    parser.add_argument(
+        "--paper",
+        choices=("auto", "show", "hide"),
+        default="auto",
+        help="the paper's values: auto (where the trials follow the paper's protocol), show, hide",
+    )
+    parser.add_argument(
+        "--no-instances", action="store_true", help="leave out the per-instance tables"
+    )
+    args = parser.parse_args(argv)  # exits 2 on bad arguments
+    by = [k.strip() for k in (args.by or "").split(",") if k.strip()]
     unknown = [k for k in by if k not in GROUP_KEYS]
-    if unknown:
+    if args.by is not None and (unknown or not by):
         print(
             f"taskgrasp-report: --by: unknown key(s) {unknown}; valid: {sorted(GROUP_KEYS)}",
             file=sys.stderr,
         )
-        return 2
+        return EXIT_USAGE
     try:
-        files = find_results(args.paths)
+        result = scan(args.paths)
     except FileNotFoundError as exc:
         print(str(exc), file=sys.stderr)
-        return 2
-    rows, skipped = summarise(files, by)
-    if args.json:
-        print(json.dumps([{**dict(zip(by, r.key, strict=True)), **{
-            k: getattr(r, k) for k in ("trials", "stable", "suitable", "judged", "no_grasp",
-                                       "failed", "errors")}} for r in rows], indent=2))  # fmt: skip
+        return EXIT_USAGE
+
+    classes = table_one(result.trials, paper=args.paper)
+    instances = table_one(result.trials, by_instance=True, paper=args.paper)
+    if by:
+        rows = group_rows(result.trials, by)
+        records = rows_records(rows, by)
+        body = f"## Trials by {', '.join(by)}\n\n{rows_markdown(rows, by)}"
+        notes: list[str] = []
     else:
-        print(markdown(rows, by))
-    for s in skipped:
-        print(f"skipped {s}", file=sys.stderr)
-    return 0 if rows else 1
+        records = table_one_records(classes, "class")
+        body = f"## Table I (per class)\n\n{table_one_markdown(classes)}"
+        if not args.no_instances:
+            records += table_one_records(instances, "instance")
+            body += f"\n\n## Table I per instance\n\n{table_one_markdown(instances)}"
+        notes = classes.notes
+    legend = (
+        "Cells: percentage [Wilson 95 % interval] k/n; suitability is a percentage of the "
+        "stable grasps judged for the task. Errors are counted apart."
+    )
+    markdown = f"{body}\n\n{legend}\n\n{_problems_markdown(result, notes)}\n"
+    try:
+        if args.md:
+            _write_atomic(args.md, markdown.encode())
+        if args.csv:
+            _write_atomic(args.csv, _csv(records).encode())
+        if args.chart:
+            n = len({t.grasp_key for t in result.trials if t.column is not None})
+            chart(classes, args.chart, f"Table I in simulation: {n} grasps", result.summary())
+    except OSError as exc:
+        print(f"taskgrasp-report: cannot write {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return EXIT_USAGE
+    if args.json:
+        problems = [
+            {"kind": p.kind, "path": str(p.path), "reason": p.reason} for p in result.problems
+        ]
+        print(
+            json.dumps(
+                {
+                    "summary": result.summary(),
+                    "cells": records,
+                    "problems": problems,
+                    "notes": notes,
+                },
+                indent=2,
+            )
+        )
+    elif not args.md:
+        print(markdown, end="")
+    print(f"taskgrasp-report: {result.summary()}", file=sys.stderr)
+    for p in result.problems[:STDERR_PROBLEMS]:
+        print(f"taskgrasp-report: {p.kind}: {p.path}: {p.reason}", file=sys.stderr)
+    if len(result.problems) > STDERR_PROBLEMS:
+        more = len(result.problems) - STDERR_PROBLEMS
+        print(
+            f"taskgrasp-report: ... and {more} more (all in the Markdown and --json)",
+            file=sys.stderr,
+        )
+    return EXIT_INCOMPLETE if result.problems or not result.trials else EXIT_OK

@@ -1,59 +1,392 @@
-"""taskgrasp-report over hand-made result.json files."""
+"""taskgrasp-report over small result.json files made in the test."""
 
 from __future__ import annotations
 
+import csv
 import json
+import os
+import re
+import stat
+from pathlib import Path
+from typing import Any
 
-from taskgrasp_core.report import main, summarise
+import pytest
+import yaml
+
+from taskgrasp_core.report import (
+    EXIT_INCOMPLETE,
+    EXIT_OK,
+    EXIT_USAGE,
+    PAPER_TABLE_I,
+    Z_95,
+    DamagedResultError,
+    Proportion,
+    _write_atomic,
+    group_rows,
+    main,
+    read_trial,
+    scan,
+    table_column,
+    table_one,
+    wilson_interval,
+)
 
 
-def _result(cls: str, status: str = "ok", stable: bool | None = True, suitable=None) -> dict:
-    return {
+def _result(
+    cls: str = "cup",
+    *,
+    status: str = "ok",
+    stable: bool = True,
+    task: str = "handover",
+    suitable: bool | None = None,
+    judgements: dict[str, bool | None] | None = None,
+    constraints: str = "baseline",
+    model: str | None = None,
+    instance: str = "canonical_0",
+    seed: int = 0,
+    hold_time_s: float = 10.0,
+) -> dict[str, Any]:
+    """A result.json as outputs.py writes it, reduced to the keys the report reads."""
+    cons: dict[str, Any] = {"name": constraints}
+    if constraints != "baseline":
+        cons["model"] = model
+    r: dict[str, Any] = {
+        "schema_version": 1,
         "status": status,
-        "object": {"class": cls, "instance": "canonical_0"},
-        "task": "handover",
+        "object": {"class": cls, "instance": instance},
+        "task": task,
         "sim": "mujoco",
         "fusion": "tsdf",
         "gripper": "panda",
         "keypoints_detector": "oracle",
-        "execution": None if stable is None else {"stable": stable, "failed": False},
+        "execution": None if status != "ok" else {"stable": stable, "failed": False},
         "task_suitable": suitable,
         "timings_s": {"scene": 0.5, "execution": 0.5},
+        "config": {
+            "seed": seed,
+            "object": {"name": cls, "instance": instance},
+            "task": {"name": task},
+            "constraints": cons,
+            "execution": {"lift_height_m": 0.1, "hold_time_s": hold_time_s},
+            "output": {"scene_png": False},
+        },
     }
+    if judgements is not None:
+        r["judgements"] = {
+            t: {"suitable": v, "reason": "test", "contact_parts": []} for t, v in judgements.items()
+        }
+    return r
 
 
-def _write(tmp_path, results):
+def _write(root: Path, results: list[dict[str, Any]]) -> list[Path]:
+    paths = []
     for i, r in enumerate(results):
-        d = tmp_path / f"{i}"
-        d.mkdir()
+        d = root / f"{i}_{r['object']['class']}"
+        d.mkdir(parents=True)
         (d / "result.json").write_text(json.dumps(r))
+        paths.append(d / "result.json")
+    return paths
 
 
-def test_counts_follow_table_one(tmp_path):
-    _write(
-        tmp_path,
-        [
-            _result("cup", suitable=True),
-            _result("cup", suitable=False),
-            _result("cup", stable=False),
-            _result("cup", status="no_grasp", stable=None),
-            _result("spoon", status="error", stable=None),
-        ],
+# --- Wilson interval --------------------------------------------------------------------------
+
+
+def test_wilson_matches_hand_computed_values():
+    # 8/10, z = 1.96: z² = 3.8415; centre = (8 + 1.9207) / 13.8415 = 0.71674;
+    # half = 1.96 / 13.8415 * sqrt(8 * 2 / 10 + 0.9604) = 0.14160 * 1.60012 = 0.22658.
+    lo, hi = wilson_interval(8, 10)
+    assert lo == pytest.approx(0.4902, abs=5e-4) and hi == pytest.approx(0.9433, abs=5e-4)
+    # 0/n and n/n: the interval touches the bound and has width z² / (n + z²).
+    z2 = Z_95**2
+    assert wilson_interval(0, 10) == pytest.approx((0.0, z2 / (10 + z2)))
+    assert wilson_interval(30, 30) == pytest.approx((1 - z2 / (30 + z2), 1.0))
+    # Symmetric under k -> n - k, and narrower with more trials at the same rate.
+    lo3, hi3 = wilson_interval(3, 10)
+    lo7, hi7 = wilson_interval(7, 10)
+    assert (lo3, hi3) == pytest.approx((1 - hi7, 1 - lo7))
+    lo100, hi100 = wilson_interval(80, 100)
+    assert hi100 - lo100 < hi - lo
+    for k, n in [(-1, 10), (11, 10), (0, 0)]:
+        with pytest.raises(ValueError, match="0 <= k <= n"):
+            wilson_interval(k, n)
+
+
+def test_proportion_cell_has_percentage_interval_and_counts():
+    assert Proportion(8, 10).cell() == "80.0 [49.0, 94.3] 8/10"
+    assert Proportion(0, 0).cell() == "-" and Proportion(0, 0).interval_percent is None
+
+
+# --- Column mapping ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("constraints", "cls", "task", "column"),
+    [
+        ({"name": "baseline"}, "cup", "pour", "baseline"),
+        ({"name": "task_model", "model": None}, "cup", "handover", "handover"),
+        ({"name": "task_model", "model": None}, "cup", "pour", "tool_use"),
+        ({"name": "task_model"}, "spoon", "tool_use", "tool_use"),
+        # The paper ran the screwdriver's tool-use model on brushes: the model decides.
+        ({"name": "task_model", "model": "screwdriver/tool_use"}, "brush", "handover", "tool_use"),
+        ({"name": "task_model", "model": "hammer/hammering"}, "hammer", "hammering", None),
+    ],
+)
+def test_table_column_follows_the_model_task(constraints, cls, task, column):
+    got, note = table_column(constraints, cls, task)
+    assert got == column
+    assert (note == "") == (column is not None)
+
+
+# --- Table I -----------------------------------------------------------------------------------
+
+
+def test_table_one_counts_each_baseline_grasp_once_from_both_formats(tmp_path):
+    """The old baseline sweep (one trial per task, same grasp) and the new one (one trial
+    judged for both tasks) give the same cells."""
+    old = [
+        _result("cup", seed=0, task="handover", suitable=True),
+        _result("cup", seed=0, task="tool_use", suitable=False),
+        _result("cup", seed=1, task="handover", stable=False),
+        _result("cup", seed=1, task="tool_use", stable=False),
+        _result("cup", seed=2, task="handover", status="no_grasp"),
+        _result("cup", seed=2, task="tool_use", status="no_grasp"),
+    ]
+    new = [
+        _result("cup", seed=0, judgements={"handover": True, "pour": False}),
+        _result("cup", seed=1, stable=False, judgements={}),
+        _result("cup", seed=2, status="no_grasp", judgements={}),
+    ]
+    for name, results in (("old", old), ("new", new)):
+        trials = [read_trial(p) for p in _write(tmp_path / name, results)]
+        cells = table_one(trials).rows[("cup",)]["baseline"]
+        assert (cells.stable.k, cells.stable.n) == (1, 3), name
+        assert (cells.handover_ok.k, cells.handover_ok.n) == (1, 1), name
+        assert (cells.tool_use_ok.k, cells.tool_use_ok.n) == (0, 1), name
+        assert cells.paper == PAPER_TABLE_I["cup"]["baseline"]
+
+
+def test_table_one_puts_task_models_in_their_columns_and_errors_apart(tmp_path):
+    results = [
+        _result("spoon", constraints="task_model", task="handover", seed=0,
+                judgements={"handover": True, "tool_use": False}),
+        _result("spoon", constraints="task_model", task="handover", seed=1,
+                judgements={"handover": False, "tool_use": True}),
+        _result("spoon", constraints="task_model", task="tool_use", seed=0,
+                judgements={"handover": False, "tool_use": True}),
+        _result("spoon", constraints="task_model", task="tool_use", status="error", seed=1),
+    ]  # fmt: skip
+    trials = [read_trial(p) for p in _write(tmp_path, results)]
+    row = table_one(trials).rows[("spoon",)]
+    assert (row["handover"].stable.n, row["handover"].handover_ok.k) == (2, 1)
+    assert (row["tool_use"].stable.k, row["tool_use"].stable.n, row["tool_use"].errors) == (1, 1, 1)
+    assert (row["tool_use"].tool_use_ok.k, row["tool_use"].tool_use_ok.n) == (1, 1)
+    assert row["baseline"].stable.n == 0 and row["baseline"].paper is None
+
+
+def test_paper_values_only_for_the_papers_protocol(tmp_path):
+    results = [_result("cup", hold_time_s=5.0), _result("spoon"), _result("hammer")]
+    trials = [read_trial(p) for p in _write(tmp_path, results)]
+    table = table_one(trials)
+    assert table.rows[("cup",)]["baseline"].paper is None
+    assert table.rows[("spoon",)]["baseline"].paper == PAPER_TABLE_I["spoon"]["baseline"]
+    assert table.rows[("hammer",)]["baseline"].paper is None
+    assert any("hold_time_s=5.0" in n for n in table.notes)
+    assert table_one(trials, paper="show").rows[("cup",)]["baseline"].paper is not None
+    assert table_one(trials, paper="hide").rows[("spoon",)]["baseline"].paper is None
+
+
+def test_per_instance_rows(tmp_path):
+    results = [_result("cup", instance=f"canonical_{i}", stable=i != 1) for i in range(3)]
+    trials = [read_trial(p) for p in _write(tmp_path, results)]
+    rows = table_one(trials, by_instance=True).rows
+    assert list(rows) == [("cup", f"canonical_{i}") for i in range(3)]
+    assert [rows[k]["baseline"].stable.k for k in rows] == [1, 0, 1]
+
+
+# --- Damaged and missing -----------------------------------------------------------------------
+
+
+def _set(path: str, value: Any) -> Any:
+    """A change to a good result: the dotted key ``path`` set to ``value`` (deleted: ...)."""
+
+    def change(r: dict[str, Any]) -> None:
+        *parents, last = path.split(".")
+        node = r
+        for k in parents:
+            node = node[k]
+        if value is ...:
+            del node[last]
+        else:
+            node[last] = value
+
+    return change
+
+
+@pytest.mark.parametrize(
+    ("damage", "reason"),
+    [
+        ('{"status": "ok", "object": {"cl', "not valid JSON (truncated?)"),
+        ("[1, 2]", "expected a JSON object, got list"),
+        (_set("timings_s", None), "timings_s: expected dict, got null"),
+        (_set("status", ...), "missing key status"),
+        (_set("status", "done"), "status: expected one of"),
+        (_set("object", "cup"), "object: expected dict, got str"),
+        (_set("execution.stable", "yes"), 'execution.stable: expected bool, got str "yes"'),
+        (_set("execution", None), "execution: null in a trial with status ok"),
+        (
+            _set("judgements", {"handover": {"suitable": 1}}),
+            "judgements.handover.suitable: expected bool or null, got int",
+        ),
+        (_set("timings_s.scene", float("nan")), "timings_s.scene: not a finite number"),
+        (_set("config.constraints", ...), "missing key config.constraints"),
+    ],
+)
+def test_damaged_files_name_the_reason(tmp_path, damage, reason):
+    path = tmp_path / "result.json"
+    if isinstance(damage, str):
+        path.write_text(damage)
+    else:
+        r = _result()
+        damage(r)
+        path.write_text(json.dumps(r))
+    with pytest.raises(DamagedResultError, match=re.escape(reason)):
+        read_trial(path)
+
+
+def _job(root: Path, i: int, overrides: list[str], result: dict[str, Any] | None) -> Path:
+    d = root / f"{i}_job"
+    (d / ".hydra").mkdir(parents=True)
+    (d / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides))
+    if result is not None:
+        (d / "result.json").write_text(json.dumps(result))
+    return d
+
+
+def test_scan_lists_damaged_and_missing_and_counts_the_rest(tmp_path):
+    sweep = tmp_path / "sweep"
+    # multirun.yaml of a 4-job sweep (seed=0,1 x object=cup,spoon) as Hydra writes it.
+    sweep.mkdir()
+    (sweep / "multirun.yaml").write_text(yaml.safe_dump({"hydra": {
+        "sweeper": {"_target_": "hydra._internal.core_plugins.basic_sweeper.BasicSweeper",
+                    "params": {"object": "cup,spoon"}},
+        "overrides": {"task": ["seed=0,1"]},
+    }}))  # fmt: skip
+    _job(sweep, 0, ["object=cup", "seed=0"], _result("cup"))
+    bad = _job(sweep, 1, ["object=cup", "seed=1"], None)
+    (bad / "result.json").write_text(json.dumps({**_result("cup"), "timings_s": None}))
+    crashed = _job(sweep, 2, ["object=spoon", "seed=0"], None)
+    # object=spoon seed=1 never started: no folder.
+    result = scan([sweep])
+    assert len(result.trials) == 1
+    assert [(p.kind, p.path) for p in result.damaged] == [("damaged", bad / "result.json")]
+    missing = sorted(p.reason for p in result.missing)
+    assert len(missing) == 2
+    assert any(str(crashed.name) in str(p.path) for p in result.missing)
+    assert any("never started" in m and "object=spoon seed=1" in m for m in missing)
+    assert result.summary() == "1 of 4 trials have results (1 damaged, 2 missing)"
+
+
+def test_scan_without_multirun_yaml_trusts_the_folders(tmp_path):
+    _job(tmp_path, 0, ["seed=0"], _result())
+    _job(tmp_path, 1, ["seed=1"], None)
+    result = scan([tmp_path])
+    assert result.summary() == "1 of 2 trials have results (0 damaged, 1 missing)"
+
+
+# --- Grouped table (--by) ----------------------------------------------------------------------
+
+
+def test_group_rows_counts_each_judged_task_when_grouping_by_task(tmp_path):
+    results = [
+        _result("cup", judgements={"handover": True, "pour": False}),
+        _result("cup", seed=1, stable=False, judgements={"handover": None}),
+        _result("cup", seed=2, status="error"),
+    ]
+    trials = [read_trial(p) for p in _write(tmp_path, results)]
+    by_task = {r.key: r for r in group_rows(trials, ["object", "task"])}
+    assert set(by_task) == {("cup", "handover"), ("cup", "pour")}
+    hand = by_task[("cup", "handover")]
+    assert (hand.trials, hand.stable, hand.judged, hand.suitable) == (3, 1, 1, 1)
+    assert (hand.stability.k, hand.stability.n) == (1, 2)  # the error is not a grasp outcome
+    assert by_task[("cup", "pour")].suitable == 0
+    (only,) = group_rows(trials, ["object"])
+    assert (only.trials, only.errors) == (3, 1)
+
+
+# --- The console script ------------------------------------------------------------------------
+
+
+def test_cli_writes_markdown_csv_and_chart(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    _write(runs, [_result("cup", seed=s, stable=s < 8, judgements={"handover": s < 4})
+                  for s in range(10)])  # fmt: skip
+    md, table, png = tmp_path / "t.md", tmp_path / "t.csv", tmp_path / "t.png"
+    code = main([str(runs), "--md", str(md), "--csv", str(table), "--chart", str(png)])
+    assert code == EXIT_OK
+    text = md.read_text()
+    # Cup, baseline: 8 of 10 stable, 4 of the 8 stable handover-ok; the paper's 80.0 beside.
+    assert (
+        "| cup | 80.0 [49.0, 94.3] 8/10 (paper 80.0) | 50.0 [21.5, 78.5] 4/8 (paper 83.3) |" in text
     )
-    (tmp_path / "junk").mkdir()
-    (tmp_path / "junk" / "result.json").write_text("{not json")
-    rows, skipped = summarise(sorted(tmp_path.rglob("result.json")), ["object"])
-    cup, spoon = rows
-    assert (cup.trials, cup.stable, cup.judged, cup.suitable, cup.no_grasp) == (4, 2, 2, 1, 1)
-    assert (spoon.trials, spoon.errors) == (1, 1)
-    assert len(skipped) == 1 and "junk" in skipped[0]
+    assert "10 of 10 trials have results (0 damaged, 0 missing)" in text
+    assert "## Table I per instance" in text and "| cup | canonical_0 |" in text
+    assert capsys.readouterr().out == ""  # --md: nothing on stdout
+    rows = list(csv.DictReader(table.open()))
+    stable = next(r for r in rows if r["table"] == "class" and r["model"] == "baseline"
+                  and r["measure"] == "stable")  # fmt: skip
+    assert (stable["k"], stable["n"], stable["paper_percent"]) == ("8", "10", "80.0")
+    assert float(stable["ci95_low"]) == pytest.approx(49.02, abs=0.01)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 
-def test_cli_prints_markdown_and_rejects_bad_keys(tmp_path, capsys):
+def test_cli_exit_codes_and_damaged_file_does_not_stop_the_report(tmp_path, capsys):
     _write(tmp_path, [_result("cup", suitable=True), _result("cup", stable=False)])
-    assert main([str(tmp_path), "--by", "object,task"]) == 0
-    out = capsys.readouterr().out
-    assert "| cup | handover | 2 | 50.0 | 100.0 | 0 | 0 | 0 | 1.00 |" in out
-    assert main([str(tmp_path), "--by", "colour"]) == 2
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "result.json").write_text('{"status": "ok", "timings_s": null}')
+    assert main([str(tmp_path), "--by", "object,task"]) == EXIT_INCOMPLETE
+    captured = capsys.readouterr()
+    assert "| cup | handover | 2 | 50.0 [9.5, 90.5] 1/2 | 100.0 [20.7, 100.0] 1/1 |" in captured.out
+    assert "damaged:" in captured.err and "junk" in captured.err
+    assert "2 of 3 trials have results (1 damaged, 0 missing)" in captured.err
+    (tmp_path / "junk" / "result.json").unlink()
+    assert main([str(tmp_path), "--by", "instance"]) == EXIT_OK
+    assert "| canonical_0 | 2 |" in capsys.readouterr().out
+    assert main([str(tmp_path), "--by", "colour"]) == EXIT_USAGE
     assert "unknown key(s) ['colour']" in capsys.readouterr().err
-    assert main([str(tmp_path / "nowhere")]) == 2
+    assert main([str(tmp_path / "nowhere")]) == EXIT_USAGE
+    with pytest.raises(SystemExit) as exc:
+        main([str(tmp_path), "--paper", "maybe"])
+    assert exc.value.code == EXIT_USAGE
+    assert main([str(tmp_path / "junk")]) == EXIT_INCOMPLETE  # nothing to report
+
+
+def test_cli_json_lists_problems(tmp_path, capsys):
+    _job(tmp_path, 0, ["seed=0"], _result())
+    _job(tmp_path, 1, ["seed=1"], None)
+    assert main([str(tmp_path), "--json"]) == EXIT_INCOMPLETE
+    out = json.loads(capsys.readouterr().out)
+    assert out["summary"].startswith("1 of 2 trials")
+    assert [p["kind"] for p in out["problems"]] == ["missing"]
+    assert {c["measure"] for c in out["cells"]} == {"stable", "handover_ok", "tool_use_ok"}
+
+
+def test_outputs_replace_regular_files_only(tmp_path):
+    """--md /dev/stdout or a pipe must be written into, never renamed over."""
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    reader = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        _write_atomic(fifo, b"table")
+        assert stat.S_ISFIFO(fifo.lstat().st_mode)
+        assert os.read(reader, 100) == b"table"
+    finally:
+        os.close(reader)
+    target = tmp_path / "real.md"
+    target.write_text("old")
+    link = tmp_path / "link.md"
+    link.symlink_to(target)
+    _write_atomic(link, b"new")
+    assert link.is_symlink() and target.read_text() == "new"
+    _write_atomic(tmp_path / "sub" / "t.csv", b"a,b\n")
+    assert (tmp_path / "sub" / "t.csv").read_text() == "a,b\n"
+    assert [p.name for p in (tmp_path / "sub").iterdir()] == ["t.csv"]  # no temporary left
