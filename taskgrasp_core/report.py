@@ -183,9 +183,8 @@ def _field(node: Mapping[str, Any], key: str, kinds: tuple[type, ...], where: st
     is_bool = isinstance(value, bool)
     if not isinstance(value, kinds) or (is_bool and bool not in kinds):
         want = " or ".join("null" if k is type(None) else k.__name__ for k in kinds)
-        raise DamagedResultError(
-            f"{where}{key}: expected {want}, got {_type_name(value)} {json.dumps(value)[:60]}"
-        )
+        shown = "" if value is None else " " + json.dumps(value)[:60]
+        raise DamagedResultError(f"{where}{key}: expected {want}, got {_type_name(value)}{shown}")
     return value
 
 
@@ -221,11 +220,9 @@ def table_column(
     name = _field(constraints, "name", (str,), "config.constraints.")
     if name == "baseline":
         return "baseline", ""
-    model = (
-        _field(constraints, "model", (str, type(None)), "config.constraints.")
-        if ("model" in constraints)
-        else None
-    )
+    model = None
+    if "model" in constraints:
+        model = _field(constraints, "model", (str, type(None)), "config.constraints.")
     model = model or f"{object_class}/{task}"
     model_task = model.rpartition("/")[2]
     column = MODEL_TASK_COLUMN.get(model_task)
@@ -294,11 +291,8 @@ def read_trial(path: Path) -> Trial:
     stable = failed = False
     if execution is not None:
         stable = _field(execution, "stable", (bool,), "execution.")
-        failed = (
-            bool(_field(execution, "failed", (bool,), "execution."))
-            if ("failed" in execution)
-            else False
-        )
+        if "failed" in execution:
+            failed = _field(execution, "failed", (bool,), "execution.")
     timings = _field(result, "timings_s", (dict,), "")
     wall_s = 0.0
     for stage, seconds in timings.items():
@@ -942,8 +936,8 @@ def _problems_markdown(result: Scan, notes: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Console script: ``taskgrasp-report [options] PATH...`` (docs/report.md)."""
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``taskgrasp-report`` (every option is documented in docs/report.md)."""
     parser = argparse.ArgumentParser(
         prog="taskgrasp-report",
         description="Table I of the paper, with Wilson 95 %% intervals, from result.json files.",
@@ -976,7 +970,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--no-instances", action="store_true", help="leave out the per-instance tables"
     )
-    args = parser.parse_args(argv)  # exits 2 on bad arguments
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script: ``taskgrasp-report [options] PATH...`` (docs/report.md)."""
+    args = build_parser().parse_args(argv)  # exits 2 on bad arguments
     by = [k.strip() for k in (args.by or "").split(",") if k.strip()]
     unknown = [k for k in by if k not in GROUP_KEYS]
     if args.by is not None and (unknown or not by):

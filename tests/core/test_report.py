@@ -22,6 +22,7 @@ from taskgrasp_core.report import (
     DamagedResultError,
     Proportion,
     _write_atomic,
+    build_parser,
     group_rows,
     main,
     read_trial,
@@ -390,3 +391,13 @@ def test_outputs_replace_regular_files_only(tmp_path):
     _write_atomic(tmp_path / "sub" / "t.csv", b"a,b\n")
     assert (tmp_path / "sub" / "t.csv").read_text() == "a,b\n"
     assert [p.name for p in (tmp_path / "sub").iterdir()] == ["t.csv"]  # no temporary left
+
+
+def test_every_option_and_exit_code_is_documented():
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "report.md").read_text()
+    options = [o for a in build_parser()._actions for o in a.option_strings]
+    assert "--chart" in options
+    missing = [o for o in options if f"`{o}" not in doc]
+    assert not missing, f"docs/report.md lacks {missing}"
+    for code in (EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE):
+        assert f"| {code} |" in doc
