@@ -169,6 +169,7 @@ class Trial:
     grasp_key: str
     wall_s: float
     off_protocol: tuple[str, ...]
+    error: str = ""  # '<stage>: <message>' of a trial with status error
 
 
 def _type_name(value: object) -> str:
@@ -323,6 +324,7 @@ def read_trial(path: Path) -> Trial:
         grasp_key=_grasp_key(config, task_free),
         wall_s=wall_s,
         off_protocol=_off_protocol(config, object_class, instance, names["gripper"]),
+        error=f"{result.get('error_stage')}: {result.get('error')}" if status == "error" else "",
     )
 
 
@@ -530,6 +532,13 @@ def _merge_grasps(trials: Iterable[Trial], notes: list[str]) -> list[_Grasp]:
             grasps[t.grasp_key] = _Grasp(t, dict(t.judgements))
             continue
         g.trials += 1
+        if g.first.status == "error" and t.status != "error":
+            # A rerun that got through replaces the error; its verdicts win.
+            notes.append(
+                f"{t.path} reruns {g.first.path}, which ended in an error; the rerun is counted"
+            )
+            g.first, g.judgements = t, {**g.judgements, **t.judgements}
+            continue
         if (t.status, t.stable) != (g.first.status, g.first.stable):
             notes.append(
                 f"{t.path} repeats the grasp of {g.first.path} with another outcome "
@@ -920,14 +929,24 @@ def _csv(records: Sequence[Mapping[str, Any]]) -> str:
     return buf.getvalue()
 
 
+def error_groups(trials: Iterable[Trial]) -> dict[str, list[Trial]]:
+    """Trials with status error, grouped by stage and message (the first 200 characters)."""
+    groups: dict[str, list[Trial]] = {}
+    for t in trials:
+        if t.status == "error":
+            groups.setdefault(t.error[:200], []).append(t)
+    return dict(sorted(groups.items(), key=lambda kv: -len(kv[1])))
+
+
 def _problems_markdown(result: Scan, notes: Sequence[str]) -> str:
     lines = [f"{result.summary()}."]
-    errors = [t for t in result.trials if t.status == "error"]
+    errors = error_groups(result.trials)
     if errors:
-        lines.append(
-            f"{len(errors)} trials ended in an error (not counted in any percentage): "
-            + ", ".join(str(t.path.parent) for t in errors)
-        )
+        total = sum(len(ts) for ts in errors.values())
+        lines += ["", f"{total} trials ended in an error (in no percentage):", ""]
+        for reason, ts in errors.items():
+            folders = ", ".join(str(t.path.parent) for t in ts)
+            lines.append(f"- {len(ts)} x {reason}: {folders}")
     if result.problems:
         lines += ["", "Trials without a usable result:", ""]
         lines += [f"- {p.kind}: {p.path}: {p.reason}" for p in result.problems]
@@ -1038,6 +1057,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     elif not args.md:
         print(markdown, end="")
     print(f"taskgrasp-report: {result.summary()}", file=sys.stderr)
+    for reason, ts in error_groups(result.trials).items():
+        print(f"taskgrasp-report: {len(ts)} trials ended in an error: {reason}", file=sys.stderr)
     for p in result.problems[:STDERR_PROBLEMS]:
         print(f"taskgrasp-report: {p.kind}: {p.path}: {p.reason}", file=sys.stderr)
     if len(result.problems) > STDERR_PROBLEMS:

@@ -62,6 +62,8 @@ def _result(
         "keypoints_detector": "oracle",
         "execution": None if status != "ok" else {"stable": stable, "failed": False},
         "task_suitable": suitable,
+        "error": "SimulationError: diverged" if status == "error" else None,
+        "error_stage": "execution" if status == "error" else None,
         "timings_s": {"scene": 0.5, "execution": 0.5},
         "config": {
             "seed": seed,
@@ -401,3 +403,25 @@ def test_every_option_and_exit_code_is_documented():
     assert not missing, f"docs/report.md lacks {missing}"
     for code in (EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE):
         assert f"| {code} |" in doc
+
+
+def test_errors_are_grouped_by_stage_and_message(tmp_path, capsys):
+    results = [_result("cup", status="error", seed=s) for s in range(3)] + [_result("cup", seed=5)]
+    _write(tmp_path, results)
+    assert main([str(tmp_path)]) == EXIT_OK  # every file was read: errors are outcomes
+    out = capsys.readouterr()
+    assert "3 trials ended in an error (in no percentage):" in out.out
+    assert "- 3 x execution: SimulationError: diverged: " in out.out
+    assert "| cup | 100.0 [20.7, 100.0] 1/1 (paper 80.0), 3 errors |" in out.out
+    assert "3 trials ended in an error: execution: SimulationError: diverged" in out.err
+
+
+def test_a_rerun_that_got_through_replaces_the_error(tmp_path):
+    crashed = _result("cup", status="error", judgements={})
+    rerun = _result("cup", judgements={"handover": True})
+    trials = [read_trial(p) for p in _write(tmp_path, [crashed, rerun])]
+    table = table_one(trials)
+    cells = table.rows[("cup",)]["baseline"]
+    assert (cells.stable.k, cells.stable.n, cells.errors) == (1, 1, 0)
+    assert cells.handover_ok.k == 1
+    assert any("the rerun is counted" in n for n in table.notes)
