@@ -1,36 +1,41 @@
 """External meshes as objects: a small YAML spec -> :class:`ObjectModel`.
 
 Spec keys (paths are relative to the spec file; ``pybullet_data://`` resolves to
-``pybullet_data.getDataPath()``)::
+``pybullet_data.getDataPath()``; the full reference with examples is docs/objects.md)::
 
-    class: cup                      # one of the generated classes (keypoints/parts/tasks)
-    mesh: pybullet_data://objects/mug.obj
-    collision_mesh: mesh.obj        # optional; default: the render mesh
-    collision: decompose            # decompose (V-HACD) | hull | pieces (one hull per body)
-    scale: 1.0                      # mesh units -> metres
-    pose_offset: {xyz: [0, 0, 0], rpy: [0, 0, 0]}   # T_obj_mesh (after scaling), radians
-    keypoints: {top: [x, y, z], ...}                 # mesh frame, mesh units
-    parts:
-      default: body
-      regions:                      # later regions win
-        - {part: rim, box: {min: [x, y, z], max: [x, y, z]}}
-        - {part: cup_handle, sphere: {center: [x, y, z], radius: r}}
-    mass_kg: 0.3
+    class: hammer                   # one of the generated classes (keypoints/parts/tasks)
+    name: my_hammer                 # instance name (default: the spec file's stem)
+    mesh: hammer.stl                # STL (binary/ASCII), PLY, OBJ, GLB, GLTF (mesh_io)
+    units: mm                       # m | cm | mm | in (default m)
+    up_axis: z                      # the file's up axis: x | y | z | -x | -y | -z (default z)
+    scale: 1.0                      # extra factor on top of units
+    pose_offset: {xyz: [0, 0, 0], rpy: [0, 0, 0]}  # T_obj_mesh after units/up/scale, or auto
+    keypoints: {handle_start: [x, y, z], ...}       # mesh frame, mesh units
+    off_surface_keypoints: []       # keypoints meant to lie off the material (not warned)
+    parts: {default: handle, groups: ..., labels: ..., regions: [...]}  # see regions.py
+    mass_kg: 0.665                  # total mass; or density_kg_m3; parts as below
+    part_density_kg_m3: {handle: 700}   # per-part densities ...
+    part_mass_kg: {head: 0.45}          # ... or masses; the rest shares the remainder
+    com: [x, y, z]                  # explicit centre of mass (mesh frame, mesh units)
     friction: 0.5
+    collision: decompose            # decompose (V-HACD) | hull | pieces (one hull per group)
+    collision_mesh: mesh.obj        # optional; default: the render mesh
+    vhacd: {resolution: 200000, concavity: 0.0001, depth: 20, max_vertices_per_hull: 32,
+            min_volume_per_hull: 0.00001, timeout_s: 120}
+    cache_dir: ~/.cache/taskgrasp   # or off; default $TASKGRASP_CACHE_DIR, XDG cache
 
-The object is shifted so its lowest point is at z = 0. A render mesh that is not watertight
-is repaired (vertices merged, boundary loops closed by fans); if that fails, loading fails.
+The mesh is read and repaired into a closed solid (``mesh_io.repair_watertight``); the
+repaired mesh, the V-HACD pieces and the per-part volume moments are cached on disk
+(``mesh_cache``). The object is shifted so its lowest point is at z = 0.
 """
 
 from __future__ import annotations
 
-import functools
 import importlib
-import math
+import logging
 import os
-import subprocess
-import sys
-import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -39,308 +44,311 @@ import yaml
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
 
-from taskgrasp_core.errors import ConfigError, InputError
+from taskgrasp_core.errors import ConfigError
 from taskgrasp_core.types import ObjectModel
+from taskgrasp_plugins.objects import mass_model, mesh_cache, mesh_io, regions
 from taskgrasp_plugins.objects import meshing as mg
 
+log = logging.getLogger(__name__)
 Float = NDArray[np.float64]
+Int = NDArray[np.int64]
 CLASS_MODULES = {
     c: f"taskgrasp_plugins.objects.{c}"
     for c in ("screwdriver", "cup", "hammer", "brush", "dustpan", "spoon")
 }
-REQUIRED = ("class", "mesh", "keypoints", "parts", "mass_kg")
-OPTIONAL = ("collision_mesh", "collision", "scale", "pose_offset", "friction", "name")
+REQUIRED = ("class", "mesh", "keypoints", "parts")
+OPTIONAL = (
+    "name", "units", "up_axis", "scale", "pose_offset", "off_surface_keypoints", "mass_kg",
+    "density_kg_m3", "part_density_kg_m3", "part_mass_kg", "com", "friction", "collision",
+    "collision_mesh", "vhacd", "cache_dir",
+)  # fmt: skip
 COLLISION_MODES = ("decompose", "hull", "pieces")
+UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
+# Keypoints that a class documents as lying off the material (docs/objects.md, "Keypoints").
+OFF_SURFACE_KEYPOINTS = {"cup": ("top",)}
+KEYPOINT_OFF_SURFACE_WARN_M = 0.005
+SUPPORT_BAND_M = 0.001  # vertices this close to the lowest point form the support
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: 10x faster
 
 
-def _err(spec: Path, msg: str) -> ConfigError:
-    return ConfigError(f"object spec {spec}: {msg}")
+def _err_for(spec: Path) -> Callable[[str], ConfigError]:
+    def err(msg: str) -> ConfigError:
+        return ConfigError(f"object spec {spec}: {msg}")
+
+    return err
 
 
-def _resolve(spec: Path, value: Any, key: str) -> Path:
+def _resolve(err: Any, spec: Path, value: Any, key: str) -> Path:
     if not isinstance(value, str) or not value:
-        raise _err(spec, f"{key}: expected a path string, got {value!r}")
+        raise err(f"{key}: expected a path string, got {value!r}")
     if value.startswith("pybullet_data://"):
         import pybullet_data
 
         path = Path(pybullet_data.getDataPath()) / value[len("pybullet_data://") :]
     else:
-        path = Path(value) if os.path.isabs(value) else spec.parent / value
+        path = Path(value).expanduser()
+        path = path if path.is_absolute() else spec.parent / path
+    try:
+        mesh_io.mesh_format(path)
+    except ConfigError as exc:
+        raise err(f"{key}: {exc}") from None
     if not path.is_file():
-        raise _err(spec, f"{key}: file not found: {path}")
+        raise err(f"{key}: file not found: {path}")
     return path
 
 
-def _vec(spec: Path, value: Any, key: str, n: int = 3) -> Float:
-    ok = isinstance(value, list | tuple) and len(value) == n
-    ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-    if not ok or not all(math.isfinite(float(v)) for v in value):
-        raise _err(spec, f"{key}: expected a list of {n} numbers, got {value!r}")
-    return np.asarray(value, dtype=np.float64)
+def up_rotation(axis: str) -> Float:
+    """R taking the file's ``axis`` to +z (a proper rotation; x stays for ``y`` up)."""
+    R = {
+        "z": np.eye(3),
+        "-z": np.diag([1.0, -1.0, -1.0]),
+        "y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),  # y -> z, z -> -y
+        "-y": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),
+        "x": np.array([[0.0, 0, -1], [0, 1, 0], [1, 0, 0]]),  # x -> z, z -> -x
+        "-x": np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]]),
+    }
+    return R[axis]
 
 
-def _number(spec: Path, value: Any, key: str, positive: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise _err(spec, f"{key}: expected a number, got {value!r}")
-    if positive and value <= 0:
-        raise _err(spec, f"{key}: expected a positive number, got {value!r}")
-    return float(value)
+@dataclass(frozen=True)
+class MeshSpec:
+    """The checked contents of a spec file (paths resolved, numbers typed)."""
+
+    spec: Path
+    class_name: str
+    module: Any
+    name: str
+    mesh: Path
+    collision_mesh: Path
+    collision: str
+    units_m: float
+    up_axis: str
+    scale: float
+    pose_auto: bool
+    xyz: Float
+    rpy: Float
+    keypoints: dict[str, Float]
+    off_surface: tuple[str, ...]
+    parts: regions.PartsSpec
+    mass_kg: float | None
+    density_kg_m3: float | None
+    part_density: dict[str, float]
+    part_mass: dict[str, float]
+    com: Float | None
+    friction: float
+    vhacd: mesh_cache.VhacdParams
+    cache_dir: str | None
 
 
-def read_obj(path: Path) -> tuple[Float, NDArray[np.int64], list[NDArray[np.int64]]]:
-    """Vertices, triangles and the triangle indices of each ``o``/``g`` group of an OBJ."""
-    verts: list[list[float]] = []
-    faces: list[list[int]] = []
-    groups: list[list[int]] = [[]]
-    for line in path.read_text().splitlines():
-        tok = line.split()
-        if not tok:
-            continue
-        if tok[0] == "v":
-            verts.append([float(t) for t in tok[1:4]])
-        elif tok[0] == "f":
-            idx = [int(t.split("/")[0]) for t in tok[1:]]
-            idx = [i - 1 if i > 0 else len(verts) + i for i in idx]
-            for k in range(1, len(idx) - 1):
-                groups[-1].append(len(faces))
-                faces.append([idx[0], idx[k], idx[k + 1]])
-        elif tok[0] in ("o", "g") and groups[-1]:
-            groups.append([])
-    if not verts or not faces:
-        raise InputError(f"{path}: no vertices or faces in the OBJ file")
-    return (
-        np.asarray(verts, dtype=np.float64),
-        np.asarray(faces, dtype=np.int64),
-        [np.asarray(g, dtype=np.int64) for g in groups if g],
-    )
-
-
-def repair_watertight(V: Float, F: NDArray[np.int64]) -> tuple[Float, NDArray[np.int64], str]:
-    """Merge duplicate vertices, drop degenerate faces, close boundary loops with fans.
-
-    Returns the mesh and a note saying what was done ("" if it was already watertight).
-    """
-    key = np.round(V / 1e-7).astype(np.int64)
-    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    V = V[first]
-    F = inv.ravel()[F]
-    F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])]
-    F = np.unique(F, axis=0)
-    notes = []
-    half = {(int(a), int(b)) for a, b in F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)}
-    boundary = [(a, b) for a, b in half if (b, a) not in half]
-    if boundary:
-        nxt = dict(boundary)
-        new_faces, new_verts = [], []
-        while nxt:
-            start, cur = next(iter(nxt.items()))
-            loop = [start]
-            del nxt[start]
-            while cur != start and cur in nxt:
-                loop.append(cur)
-                cur = nxt.pop(cur)
-            c = len(V) + len(new_verts)
-            new_verts.append(V[loop].mean(0))
-            for i in range(len(loop)):
-                a, b = loop[i], loop[(i + 1) % len(loop)]
-                new_faces.append((b, a, c))  # opposite to the boundary half-edge
-        V = np.concatenate([V, np.asarray(new_verts)])
-        F = np.concatenate([F, np.asarray(new_faces, dtype=np.int64)])
-        notes.append(f"closed {len(new_verts)} boundary loop(s) ({len(boundary)} open edges)")
-    if mg.signed_volume(V, F) < 0:
-        F = F[:, ::-1]
-        notes.append("flipped faces to point outward")
-    return V, F, "; ".join(notes)
-
-
-def vhacd_hulls(V: Float, F: NDArray[np.int64]) -> list[Float]:
-    """Convex decomposition with V-HACD (shipped with pybullet), run in a subprocess.
-
-    A subprocess keeps V-HACD's console output out of ours; files live in a temp dir.
-    """
-    with tempfile.TemporaryDirectory() as tmp:
-        src, dst, log = (os.path.join(tmp, n) for n in ("in.obj", "out.obj", "log.txt"))
-        with open(src, "w") as fh:
-            fh.writelines(f"v {x:.9g} {y:.9g} {z:.9g}\n" for x, y, z in V)
-            fh.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in F)
-        code = (
-            "import pybullet as p, sys; p.vhacd(sys.argv[1], sys.argv[2], sys.argv[3], "
-            "resolution=200000, concavity=0.0001, maxNumVerticesPerCH=32, "
-            "minVolumePerCH=0.00001)"
-        )
-        subprocess.run([sys.executable, "-c", code, src, dst, log], check=True, capture_output=True)
-        Vh, Fh, groups = read_obj(Path(dst))
-    return [Vh[np.unique(Fh[g])] for g in groups]
-
-
-@functools.lru_cache(maxsize=16)
-def _cached_vhacd(path: str, mtime_ns: int) -> tuple[Float, ...]:
-    """V-HACD is slow (seconds): decompose each collision file once per process."""
-    Vc, Fc, _ = read_obj(Path(path))
-    Vc, Fc, _ = repair_watertight(Vc, Fc)  # V-HACD voxelises closed surfaces best
-    return tuple(vhacd_hulls(Vc, Fc))
-
-
-def _rpy_matrix(rpy: Float) -> Float:
-    r, p, y = rpy
-    Rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
-    Ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
-    Rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
-
-
-def load_spec(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read and validate a spec file; returns the checked mapping (paths resolved)."""
+def load_spec(path: str | os.PathLike[str]) -> MeshSpec:
+    """Read and validate a spec file (module doc); ConfigError naming the file and the key."""
     spec = Path(path)
     if not spec.is_file():
         raise ConfigError(f"object spec: file not found: {spec}")
+    err = _err_for(spec)
     try:
-        raw = yaml.safe_load(spec.read_text())
-    except yaml.YAMLError as exc:
-        raise _err(spec, f"not valid YAML: {exc}") from None
+        raw = yaml.load(spec.read_text(), Loader=_YAML_LOADER)
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise err(f"not valid YAML: {exc}") from None
     if not isinstance(raw, dict):
-        raise _err(spec, f"expected a mapping at the top level, got {type(raw).__name__}")
+        raise err(f"expected a mapping at the top level, got {type(raw).__name__}")
     missing = [k for k in REQUIRED if k not in raw]
     if missing:
-        raise _err(spec, f"missing required key(s) {missing}; required: {list(REQUIRED)}")
+        raise err(f"missing required key(s) {missing}; required: {list(REQUIRED)}")
     unknown = sorted(set(raw) - set(REQUIRED) - set(OPTIONAL))
     if unknown:
-        raise _err(spec, f"unknown key(s) {unknown}; valid: {[*REQUIRED, *OPTIONAL]}")
+        raise err(f"unknown key(s) {unknown}; valid: {[*REQUIRED, *OPTIONAL]}")
     cls_name = raw["class"]
     if cls_name not in CLASS_MODULES:
-        raise _err(spec, f"class: unknown class {cls_name!r}; valid: {sorted(CLASS_MODULES)}")
+        raise err(f"class: unknown class {cls_name!r}; valid: {sorted(CLASS_MODULES)}")
     mod = importlib.import_module(CLASS_MODULES[cls_name])
-    out: dict[str, Any] = {"spec": spec, "class": cls_name, "module": mod}
-    out["mesh"] = _resolve(spec, raw["mesh"], "mesh")
-    out["collision_mesh"] = (
-        _resolve(spec, raw["collision_mesh"], "collision_mesh")
-        if raw.get("collision_mesh") is not None
-        else out["mesh"]
-    )
+    mesh = _resolve(err, spec, raw["mesh"], "mesh")
+    coll = raw.get("collision_mesh")
+    collision_mesh = _resolve(err, spec, coll, "collision_mesh") if coll is not None else mesh
     mode = raw.get("collision", "decompose")
     if mode not in COLLISION_MODES:
-        raise _err(spec, f"collision: expected one of {COLLISION_MODES}, got {mode!r}")
-    out["collision"] = mode
-    out["scale"] = _number(spec, raw.get("scale", 1.0), "scale")
+        raise err(f"collision: expected one of {COLLISION_MODES}, got {mode!r}")
+    units = raw.get("units", "m")
+    if units not in UNITS_M:
+        raise err(f"units: expected one of {list(UNITS_M)}, got {units!r}")
+    up = str(raw.get("up_axis", "z"))
+    if up not in UP_AXES:
+        raise err(f"up_axis: expected one of {list(UP_AXES)}, got {raw.get('up_axis')!r}")
     pose = raw.get("pose_offset", {}) or {}
-    if not isinstance(pose, dict) or set(pose) - {"xyz", "rpy"}:
-        raise _err(spec, f"pose_offset: expected a mapping with keys xyz, rpy; got {pose!r}")
-    out["xyz"] = _vec(spec, pose.get("xyz", [0, 0, 0]), "pose_offset.xyz")
-    out["rpy"] = _vec(spec, pose.get("rpy", [0, 0, 0]), "pose_offset.rpy")
+    pose_auto = pose == "auto"
+    if pose_auto:
+        pose = {}
+    pose = regions.mapping(err, pose, "pose_offset (or 'auto')", ("xyz", "rpy"))
     kps = raw["keypoints"]
     want = tuple(mod.KEYPOINT_NAMES)
     if not isinstance(kps, dict) or set(kps) != set(want):
         got = sorted(kps) if isinstance(kps, dict) else kps
-        raise _err(spec, f"keypoints: class {cls_name} needs exactly {list(want)}, got {got}")
-    out["keypoints"] = {k: _vec(spec, kps[k], f"keypoints.{k}") for k in want}
-    parts = raw["parts"]
-    if not isinstance(parts, dict) or "default" not in parts:
-        raise _err(spec, "parts: expected a mapping with 'default' and optional 'regions'")
+        raise err(f"keypoints: class {cls_name} needs exactly {list(want)}, got {got}")
+    off = raw.get("off_surface_keypoints") or []
+    if not isinstance(off, list) or any(k not in want for k in off):
+        raise err(f"off_surface_keypoints: expected a list of {list(want)}, got {off!r}")
     valid_parts = tuple(mod.PART_NAMES)
-    if parts["default"] not in valid_parts:
-        raise _err(spec, f"parts.default: {parts['default']!r} is not a {cls_name} part; "
-                   f"valid: {list(valid_parts)}")  # fmt: skip
-    regions = []
-    for i, reg in enumerate(parts.get("regions", []) or []):
-        key = f"parts.regions[{i}]"
-        if not isinstance(reg, dict) or "part" not in reg:
-            raise _err(spec, f"{key}: expected a mapping with 'part' and 'box' or 'sphere'")
-        if reg["part"] not in valid_parts:
-            raise _err(spec, f"{key}.part: {reg['part']!r} is not a {cls_name} part; valid: "
-                       f"{list(valid_parts)}")  # fmt: skip
-        if "box" in reg:
-            b = reg["box"]
-            if not isinstance(b, dict):
-                raise _err(spec, f"{key}.box: expected a mapping with min, max")
-            regions.append((reg["part"], "box", _vec(spec, b.get("min"), f"{key}.box.min"),
-                            _vec(spec, b.get("max"), f"{key}.box.max")))  # fmt: skip
-        elif "sphere" in reg:
-            s = reg["sphere"]
-            if not isinstance(s, dict):
-                raise _err(spec, f"{key}.sphere: expected a mapping with center, radius")
-            centre = _vec(spec, s.get("center"), f"{key}.sphere.center")
-            radius = _number(spec, s.get("radius"), f"{key}.sphere.radius")
-            regions.append((reg["part"], "sphere", centre, radius))
+    parts = regions.parse_parts(err, spec.parent, raw["parts"], valid_parts, cls_name)
+    part_density = _part_numbers(
+        err, raw.get("part_density_kg_m3"), "part_density_kg_m3", valid_parts
+    )
+    part_mass = _part_numbers(err, raw.get("part_mass_kg"), "part_mass_kg", valid_parts)
+    both = sorted(set(part_density) & set(part_mass))
+    if both:
+        raise err(f"part_density_kg_m3 and part_mass_kg both set part(s) {both}; give one")
+    mass_kg = None if raw.get("mass_kg") is None else regions.number(err, raw["mass_kg"], "mass_kg")
+    density = raw.get("density_kg_m3")
+    density = None if density is None else regions.number(err, density, "density_kg_m3")
+    if mass_kg is not None and density is not None:
+        raise err("mass_kg and density_kg_m3: give one (the other follows from the volume)")
+    if mass_kg is None and density is None and not (part_density or part_mass):
+        raise err("no mass given: set mass_kg, density_kg_m3, or part_density_kg_m3 / "
+                  "part_mass_kg")  # fmt: skip
+    vh = raw.get("vhacd") or {}
+    fields = tuple(mesh_cache.VhacdParams.__dataclass_fields__)
+    vh = regions.mapping(err, vh, "vhacd", fields)
+    vparams = {}
+    for k, v in vh.items():
+        if k in ("resolution", "depth", "max_vertices_per_hull"):
+            if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+                raise err(f"vhacd.{k}: expected a positive integer, got {v!r}")
+            vparams[k] = v
         else:
-            raise _err(spec, f"{key}: expected 'box' or 'sphere'")
-    out["default_part"] = parts["default"]
-    out["regions"] = regions
-    out["mass_kg"] = _number(spec, raw["mass_kg"], "mass_kg")
-    out["friction"] = _number(spec, raw.get("friction", 0.5), "friction")
+            vparams[k] = regions.number(err, v, f"vhacd.{k}")
+    cache_dir = raw.get("cache_dir")
+    if cache_dir is not None and (not isinstance(cache_dir, str) or not cache_dir):
+        raise err(f"cache_dir: expected a folder path or 'off', got {cache_dir!r}")
+    if cache_dir is not None and cache_dir != "off":
+        cache_dir = str(Path(cache_dir).expanduser() if Path(cache_dir).expanduser().is_absolute()
+                        else spec.parent / cache_dir)  # fmt: skip
     name = raw.get("name", spec.stem)
-    if not isinstance(name, str):
-        raise _err(spec, f"name: expected a string, got {name!r}")
-    out["name"] = name
+    if not isinstance(name, str) or not name:
+        raise err(f"name: expected a non-empty string, got {name!r}")
+    com = raw.get("com")
+    return MeshSpec(
+        spec=spec,
+        class_name=cls_name,
+        module=mod,
+        name=name,
+        mesh=mesh,
+        collision_mesh=collision_mesh,
+        collision=mode,
+        units_m=UNITS_M[units],
+        up_axis=up,
+        scale=regions.number(err, raw.get("scale", 1.0), "scale"),
+        pose_auto=pose_auto,
+        xyz=regions.vec(err, pose.get("xyz", [0, 0, 0]), "pose_offset.xyz"),
+        rpy=regions.vec(err, pose.get("rpy", [0, 0, 0]), "pose_offset.rpy"),
+        keypoints={k: regions.vec(err, kps[k], f"keypoints.{k}") for k in want},
+        off_surface=tuple(off),
+        parts=parts,
+        mass_kg=mass_kg,
+        density_kg_m3=density,
+        part_density=part_density,
+        part_mass=part_mass,
+        com=None if com is None else regions.vec(err, com, "com"),
+        friction=regions.number(err, raw.get("friction", 0.5), "friction"),
+        vhacd=mesh_cache.VhacdParams(**vparams),
+        cache_dir=cache_dir,
+    )
+
+
+def _part_numbers(err: Any, value: Any, key: str, valid: tuple[str, ...]) -> dict[str, float]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise err(f"{key}: expected a mapping of part to number, got {value!r}")
+    out = {}
+    for part, v in value.items():
+        if part not in valid:
+            raise err(f"{key}.{part}: not a part of this class; valid: {list(valid)}")
+        out[str(part)] = regions.number(err, v, f"{key}.{part}")
     return out
 
 
-def load_mesh_object(
-    *, spec: str, scale: float = 1.0, instance: str = "", seed: int = 0
-) -> ObjectModel:
-    """Object from a spec file (module doc). ``scale`` multiplies the spec's own scale.
+# --------------------------------------------------------------------------------------------
+# Geometry (cached)
+# --------------------------------------------------------------------------------------------
 
-    ``instance`` (optional) renames the instance; ``seed`` is accepted for a uniform factory
-    signature and ignored (an external mesh has one instance).
-    """
-    from taskgrasp_plugins.objects.params import check_scale
 
-    s_user = check_scale(scale, "mesh")
-    cfg = load_spec(spec)
-    mod = cfg["module"]
-    V0, F0, _ = read_obj(cfg["mesh"])
-    V0, F0, note = repair_watertight(V0, F0)
-    # labels by region, in the mesh frame
-    names = tuple(mod.PART_NAMES)
-    cent = V0[F0].mean(1)
-    labels = np.full(len(F0), names.index(cfg["default_part"]), dtype=np.int64)
-    for part, kind, a, b in cfg["regions"]:
-        if kind == "box":
-            m = np.all((cent >= a) & (cent <= b), axis=1)
-        else:
-            m = np.linalg.norm(cent - a, axis=1) <= b
-        labels[m] = names.index(part)
-    if cfg["collision"] == "hull":
-        Vc, _, _ = read_obj(cfg["collision_mesh"])
-        hulls = [Vc]
-    elif cfg["collision"] == "pieces":
-        Vc, Fc, groups = read_obj(cfg["collision_mesh"])
-        hulls = [Vc[np.unique(Fc[g])] for g in groups]
-    else:
-        cm = cfg["collision_mesh"]
-        hulls = list(_cached_vhacd(str(cm), cm.stat().st_mtime_ns))
-    hulls = [h for h in hulls if len(h) >= 4 and _full_rank(h)]
+class _Files:
+    """The cached arrays of the mesh files of one load; each file is hashed once."""
 
-    sc = cfg["scale"] * s_user
-    R = _rpy_matrix(cfg["rpy"])
+    def __init__(self, folder: Path | None) -> None:
+        self.folder = folder
+        self._digests: dict[Path, str] = {}
 
-    def tf(x: Any) -> Float:
-        return (np.asarray(x, dtype=np.float64) * sc) @ R.T + cfg["xyz"] * s_user
+    def digest(self, path: Path) -> str:
+        if path not in self._digests:
+            self._digests[path] = mesh_io.file_digest(path)
+        return self._digests[path]
 
-    V = tf(V0)
-    dz = np.array([0.0, 0.0, -V[:, 2].min()])
-    vol, first, second = mg.mesh_moments(V, F0)
-    rho = cfg["mass_kg"] * s_user**3 / vol
-    mass, com, inertia = mg.mass_properties([(V, F0, rho)])
-    rgba = getattr(mod, "PART_RGBA", {})
-    model = ObjectModel(
-        class_name=cfg["class"],
-        instance=instance or cfg["name"],
-        vertices_obj=V + dz,
-        faces=F0,
-        part_names=names,
-        face_parts=labels,
-        keypoint_names=tuple(mod.KEYPOINT_NAMES),
-        keypoints_obj=np.array([tf(cfg["keypoints"][k]) + dz for k in mod.KEYPOINT_NAMES]),
-        keypoint_links=tuple(mod.KEYPOINT_LINKS),
-        collision_hulls=tuple(tf(h) + dz for h in hulls),
-        hull_friction=np.full(len(hulls), cfg["friction"]),
-        mass_kg=mass,
-        com_obj=com + dz,
-        inertia_obj=inertia,
-        part_rgba=np.array([rgba.get(n, (0.6, 0.6, 0.6, 1.0)) for n in names]),
+    def raw(self, path: Path) -> mesh_io.RawMesh:
+        """The file's triangles and groups as read."""
+
+        def compute() -> dict[str, NDArray[Any]]:
+            raw = mesh_io.read_mesh(path)
+            return {
+                "vertices": raw.vertices,
+                "faces": raw.faces,
+                "group_names": np.asarray(repr([list(g.names) for g in raw.groups])),
+                "group_sizes": np.asarray([len(g.faces) for g in raw.groups], dtype=np.int64),
+            }
+
+        a = mesh_cache.cached(self.folder, mesh_cache.cache_key("raw", self.digest(path)), compute)
+        return mesh_io.RawMesh(path, a["vertices"], a["faces"], _groups(a))
+
+    def repaired(self, path: Path) -> dict[str, NDArray[Any]]:
+        """The repaired mesh (``vertices``, ``faces``, ``face_source``, ``note``), the file's
+        groups (``group_names``, ``group_sizes``) and its triangle count ``n_raw_faces``."""
+
+        def compute() -> dict[str, NDArray[Any]]:
+            raw = self.raw(path)
+            rep = mesh_io.repair_watertight(raw.vertices, raw.faces, path)
+            return {
+                "vertices": rep.vertices,
+                "faces": rep.faces,
+                "face_source": rep.face_source,
+                "note": np.asarray(rep.note),
+                "group_names": np.asarray(repr([list(g.names) for g in raw.groups])),
+                "group_sizes": np.asarray([len(g.faces) for g in raw.groups], dtype=np.int64),
+                "n_raw_faces": np.asarray(len(raw.faces)),
+            }
+
+        key = mesh_cache.cache_key("mesh", self.digest(path), mesh_io.MERGE_TOL)
+        return mesh_cache.cached(self.folder, key, compute)
+
+    def hulls(self, cfg: MeshSpec) -> list[Float]:
+        """Convex collision pieces in the mesh frame (the spec's ``collision`` mode)."""
+        path = cfg.collision_mesh
+        what = f"object spec {cfg.spec}: collision_mesh {path}"
+        if cfg.collision == "decompose":
+
+            def compute() -> dict[str, NDArray[Any]]:
+                a = self.repaired(path)
+                hulls = mesh_cache.vhacd_hulls(a["vertices"], a["faces"], cfg.vhacd, what)
+                sizes = np.asarray([len(h) for h in hulls])
+                return {"points": np.concatenate(hulls), "sizes": sizes}
+
+            key = mesh_cache.cache_key("vhacd", self.digest(path), cfg.vhacd.key())
+            h = mesh_cache.cached(self.folder, key, compute)
+            return np.split(h["points"], np.cumsum(h["sizes"])[:-1])
+        raw = self.raw(path)
+        if cfg.collision == "hull":
+            return [raw.vertices]
+        return [raw.vertices[np.unique(raw.faces[g.faces])] for g in raw.groups]
+
+
+def _groups(a: dict[str, NDArray[Any]]) -> tuple[mesh_io.MeshGroup, ...]:
+    import ast
+
+    names = ast.literal_eval(str(a["group_names"]))
+    ends = np.cumsum(a["group_sizes"])
+    return tuple(
+        mesh_io.MeshGroup(tuple(n), np.arange(e - s, e))
+        for n, s, e in zip(names, a["group_sizes"], ends, strict=True)
     )
-    object.__setattr__(model, "_repair_note", note)  # for reports; not part of the contract
-    return model
 
 
 def _full_rank(points: Float) -> bool:
@@ -349,3 +357,324 @@ def _full_rank(points: Float) -> bool:
     except Exception:
         return False
     return True
+
+
+# --------------------------------------------------------------------------------------------
+# Assembly
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class LoadedMesh:
+    """An external object with what loading it found.
+
+    Attributes:
+        model: the object.
+        spec: the checked spec.
+        warnings: problems worth a look (empty regions, keypoints off the surface, repairs,
+            the centre of mass outside the support); ``taskgrasp-object check`` prints them.
+        repair_note: what the mesh repair did (``""``: the file was watertight).
+        part_mass_kg: mass per part (empty for uniform density).
+        T_obj_mesh: (4, 4) float64 similarity taking mesh-frame points (file units and
+            axes) to ``obj``: ``p_obj = T_obj_mesh @ p_mesh`` (its rotation part is scaled).
+    """
+
+    model: ObjectModel
+    spec: MeshSpec
+    warnings: tuple[str, ...]
+    repair_note: str
+    part_mass_kg: dict[str, float] = field(default_factory=dict)
+    T_obj_mesh: Float = field(default_factory=lambda: np.eye(4))
+
+
+def _densities(cfg: MeshSpec, part_vol_m3: Float | None, vol_m3: float) -> Float:
+    """(P,) density per part from the spec's mass keys (module doc)."""
+    names = tuple(cfg.module.PART_NAMES)
+    rho = np.full(len(names), np.nan)
+    if not (cfg.part_density or cfg.part_mass):
+        uniform = cfg.density_kg_m3 if cfg.density_kg_m3 is not None else cfg.mass_kg / vol_m3
+        return np.full(len(names), uniform)
+    assert part_vol_m3 is not None  # invariant: per-part keys imply part volumes
+    err = _err_for(cfg.spec)
+    for p, d in cfg.part_density.items():
+        rho[names.index(p)] = d
+    for p, m in cfg.part_mass.items():
+        v = part_vol_m3[names.index(p)]
+        if v <= 0:
+            raise err(f"part_mass_kg.{p}: the part has no volume (no triangle labelled {p!r})")
+        rho[names.index(p)] = m / v
+    rest = np.isnan(rho)
+    rest_vol = float(part_vol_m3[rest].sum())
+    if cfg.density_kg_m3 is not None:
+        rho[rest] = cfg.density_kg_m3
+    elif cfg.mass_kg is not None:
+        fixed = float((rho[~rest] * part_vol_m3[~rest]).sum())
+        left = cfg.mass_kg - fixed
+        if rest_vol <= 1e-15:
+            if abs(left) > 1e-3 * cfg.mass_kg:
+                raise err(f"mass_kg: {cfg.mass_kg} kg, but the parts' densities and masses give "
+                          f"{fixed:.4f} kg; drop mass_kg or make them agree")  # fmt: skip
+        elif left <= 0:
+            raise err(f"mass_kg: {cfg.mass_kg} kg is less than the {fixed:.4f} kg that "
+                      "part_density_kg_m3 / part_mass_kg already give")  # fmt: skip
+        else:
+            rho[rest] = left / rest_vol
+    elif rest_vol > 1e-15:
+        missing = [names[i] for i in np.flatnonzero(rest) if part_vol_m3[i] > 0]
+        raise err(f"part(s) {missing} have no density or mass: add them to part_density_kg_m3 "
+                  "or part_mass_kg, or set mass_kg / density_kg_m3 for the rest")  # fmt: skip
+    return np.where(np.isnan(rho), 0.0, rho)
+
+
+def _transform_moments(
+    m: mass_model.PartMoments, s: float, R: Float, t: Float
+) -> mass_model.PartMoments:
+    """Moments of the image under x' = s R x + t."""
+    s3 = s**3
+    f = m.first @ R.T * s  # (P, 3): s R f
+    vol = s3 * m.volume
+    first = s3 * (f + np.outer(m.volume, t))
+    second = s3 * (
+        s * s * np.einsum("ij,pjk,lk->pil", R, m.second, R)
+        + np.einsum("pi,j->pij", f, t)
+        + np.einsum("i,pj->pij", t, f)
+        + m.volume[:, None, None] * np.outer(t, t)
+    )
+    return mass_model.PartMoments(vol, first, second)
+
+
+def _point_triangle_distance(P: Float, tri: Float) -> Float:
+    """(N,) distance of each point in P (N, 3) to the nearest of the triangles (T, 3, 3).
+
+    Only triangles whose centroid lies within (nearest centroid + largest centroid-to-corner
+    radius) can be nearest, so a KD-tree of centroids picks the few to test exactly.
+    """
+    from scipy.spatial import cKDTree
+
+    cent = tri.mean(1)
+    reach = float(np.linalg.norm(tri - cent[:, None, :], axis=2).max())
+    tree = cKDTree(cent)
+    d0, _ = tree.query(P)
+    out = np.empty(len(P))
+    for i, p in enumerate(P):
+        t = tri[tree.query_ball_point(p, d0[i] + reach)]
+        a, b, c = t[:, 0], t[:, 1], t[:, 2]
+        ab, ac, ap = b - a, c - a, p - a
+        n = np.cross(ab, ac)
+        nn = np.maximum(np.einsum("ij,ij->i", n, n), 1e-300)
+        # inside the triangle's prism: the plane distance; else the nearest of its edges
+        w_c = np.einsum("ij,ij->i", np.cross(ab, ap), n) / nn
+        w_b = np.einsum("ij,ij->i", np.cross(ap, ac), n) / nn
+        inside = (w_b >= 0) & (w_c >= 0) & (w_b + w_c <= 1)
+        best = np.full(len(t), np.inf)
+        best[inside] = (np.abs(np.einsum("ij,ij->i", ap, n)) / np.sqrt(nn))[inside]
+        for u, v in ((a, b), (b, c), (c, a)):
+            e = v - u
+            ee = np.maximum(np.einsum("ij,ij->i", e, e), 1e-300)
+            tt = np.clip(np.einsum("ij,ij->i", p - u, e) / ee, 0, 1)
+            best = np.minimum(best, np.linalg.norm(p - (u + tt[:, None] * e), axis=1))
+        out[i] = best.min()
+    return out
+
+
+def _cross2(u: Float, v: Float) -> Float:
+    return u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+
+
+def _inside(P: Float, tri: Float) -> NDArray[np.bool_]:
+    """(N,) whether each point lies inside the closed mesh: parity of the crossings of a ray
+    up +z, tested only against the triangles whose footprint holds the point."""
+    lo, hi = tri[:, :, :2].min(1), tri[:, :, :2].max(1)
+    out = np.zeros(len(P), dtype=bool)
+    for i, p in enumerate(P):
+        t = tri[np.all((lo <= p[:2]) & (hi >= p[:2]), axis=1)]
+        if not len(t):
+            continue
+        a, b, c = t[:, 0] - p, t[:, 1] - p, t[:, 2] - p
+        # barycentric test of the origin in the triangles' xy projection
+        w0, w1, w2 = _cross2(b, c), _cross2(c, a), _cross2(a, b)
+        area = w0 + w1 + w2
+        ok = (np.abs(area) > 1e-300) & (np.sign(w0) == np.sign(area)) & (
+            np.sign(w1) == np.sign(area)) & (np.sign(w2) == np.sign(area))  # fmt: skip
+        z = (w0 * a[:, 2] + w1 * b[:, 2] + w2 * c[:, 2]) / np.where(ok, area, 1.0)
+        out[i] = int(np.count_nonzero(ok & (z > 0))) % 2 == 1
+    return out
+
+
+def _warnings(
+    cfg: MeshSpec, model: ObjectModel, caught: dict[str, int], note: str, kp_off: Float
+) -> list[str]:
+    """The warnings of a load; ``kp_off`` (K,): each keypoint's distance outside the surface
+    in metres (0 inside)."""
+    out = []
+    for key, n in caught.items():
+        if n == 0:
+            out.append(
+                f"{key}: catches no triangle (check its coordinates: mesh frame, mesh units)"
+            )
+    if note:
+        out.append(f"mesh {cfg.mesh.name}: not watertight, repaired: {note}")
+    documented = set(OFF_SURFACE_KEYPOINTS.get(cfg.class_name, ())) | set(cfg.off_surface)
+    for name, d in zip(model.keypoint_names, kp_off, strict=True):
+        if d > KEYPOINT_OFF_SURFACE_WARN_M and name not in documented:
+            out.append(f"keypoints.{name}: {1000 * d:.1f} mm outside the surface (more than "
+                       f"{1000 * KEYPOINT_OFF_SURFACE_WARN_M:.0f} mm; list it in "
+                       "off_surface_keypoints if meant)")  # fmt: skip
+    V = model.vertices_obj
+    support = V[V[:, 2] < V[:, 2].min() + SUPPORT_BAND_M][:, :2]
+    com2 = model.com_obj[:2]
+    inside = False
+    if len(support) >= 3:
+        try:
+            h = ConvexHull(support)
+            inside = bool(np.all(h.equations[:, :2] @ com2 + h.equations[:, 2] <= 1e-9))
+        except Exception:
+            inside = False
+    if not inside:
+        out.append(f"centre of mass {np.round(1000 * model.com_obj, 1).tolist()} mm lies outside "
+                   "the support (the vertices within 1 mm of the lowest point): the object "
+                   "tips over from its resting pose; see pose_offset: auto")  # fmt: skip
+    return out
+
+
+def auto_pose(cfg: MeshSpec, V0: Float, F0: Int, com_in: Float | None = None) -> Float:
+    """``T_obj_in`` (4, 4) that ``pose_offset: auto`` applies after units, up axis and scale
+    (:func:`frames.class_frame` on the repaired mesh ``V0, F0`` in file units; ``com_in`` is
+    the centre of mass after units, up axis and scale, default: uniform density)."""
+    from taskgrasp_plugins.objects.frames import class_frame
+
+    s0 = cfg.units_m * cfg.scale
+    R_up = up_rotation(cfg.up_axis)
+    kin = {k: (v * s0) @ R_up.T for k, v in cfg.keypoints.items()}
+    try:
+        return class_frame((V0 * s0) @ R_up.T, F0, cfg.class_name, kin, com_in)
+    except Exception as exc:
+        raise _err_for(cfg.spec)(f"pose_offset: auto: {exc}") from None
+
+
+def repaired_mesh(cfg: MeshSpec) -> tuple[Float, Int]:
+    """The repaired render mesh of a spec (file units and axes), through the cache."""
+    a = _Files(mesh_cache.cache_dir(cfg.cache_dir)).repaired(cfg.mesh)
+    return a["vertices"], a["faces"]
+
+
+def load(spec: str | os.PathLike[str], scale: float = 1.0, instance: str = "") -> LoadedMesh:
+    """Load a spec into a :class:`LoadedMesh` (the model and its warnings)."""
+    from taskgrasp_plugins.objects.params import check_scale
+
+    s_user = check_scale(scale, "mesh")
+    cfg = load_spec(spec)
+    err = _err_for(cfg.spec)
+    folder = mesh_cache.cache_dir(cfg.cache_dir)
+    mod = cfg.module
+    names = tuple(mod.PART_NAMES)
+    files = _Files(folder)
+    a = files.repaired(cfg.mesh)
+    V0, F0, src = a["vertices"], a["faces"], a["face_source"]
+    note = str(a["note"])
+    per_vertex = cfg.parts.labels_file is not None and cfg.parts.labels_per == "vertex"
+    lab = regions.label_faces(
+        err, int(a["n_raw_faces"]), _groups(a), cfg.parts, names, V0[F0].mean(1), src,
+        files.raw(cfg.mesh) if per_vertex else None,
+    )  # fmt: skip
+    labels = lab.face_parts
+    hulls = [h for h in files.hulls(cfg) if len(h) >= 4 and _full_rank(h)]
+    if not hulls:
+        raise err(f"collision ({cfg.collision}): no convex piece with volume")
+
+    # Mass first, in the "in" frame (file points x metres-per-unit, up axis turned to z; no
+    # pose, no user scale): densities are the object's own, and pose_offset: auto needs the COM.
+    s0 = cfg.units_m * cfg.scale
+    R_up = up_rotation(cfg.up_axis)
+    V_in = (V0 * s0) @ R_up.T
+    exact_in = mg.mesh_moments(V_in, F0)
+    vol_in = exact_in[0]
+    moments = None
+    if cfg.part_density or cfg.part_mass:
+
+        def compute() -> dict[str, NDArray[Any]]:
+            m = mass_model.part_moments(V0, F0, labels, len(names))
+            return {"volume": m.volume, "first": m.first, "second": m.second}
+
+        key = mesh_cache.cache_key(
+            "moments", files.digest(cfg.mesh), mesh_io.MERGE_TOL, labels, mass_model.GRID_CELLS
+        )
+        mm = mesh_cache.cached(folder, key, compute)
+        m = _transform_moments(
+            mass_model.PartMoments(mm["volume"], mm["first"], mm["second"]), s0, R_up, np.zeros(3)
+        )
+        k = vol_in / max(float(m.volume.sum()), 1e-300)  # the grid's volume -> the exact one
+        moments = mass_model.PartMoments(k * m.volume, k * m.first, k * m.second)
+    rho = _densities(cfg, None if moments is None else moments.volume, vol_in)
+    com_in = None if cfg.com is None else (cfg.com * s0) @ R_up.T
+    mp = mass_model.mass_properties(V_in, F0, moments, names, rho, com_in, exact_in)
+
+    # T_obj_mesh = lift o user scale o pose o up axis o units
+    if cfg.pose_auto:
+        T_pose = auto_pose(cfg, V0, F0, mp.com)
+    else:
+        T_pose = np.eye(4)
+        T_pose[:3, :3] = regions.rpy_matrix(cfg.rpy)
+        T_pose[:3, 3] = cfg.xyz
+    Rp = T_pose[:3, :3]
+    R = Rp @ R_up
+    s = s0 * s_user
+    t = T_pose[:3, 3] * s_user
+    t = t + np.array([0.0, 0.0, -float(((V0 * s) @ R.T + t)[:, 2].min())])
+
+    def tf(x: Any) -> Float:
+        return (np.asarray(x, dtype=np.float64) * s) @ R.T + t
+
+    V = tf(V0)
+    mass_kg = mp.mass_kg * s_user**3
+    com = (mp.com * s_user) @ Rp.T + t
+    inertia = s_user**5 * (Rp @ mp.inertia @ Rp.T)
+    part_mass = {k: v * s_user**3 for k, v in mp.part_mass_kg.items()}
+    rgba = getattr(mod, "PART_RGBA", {})
+    model = ObjectModel(
+        class_name=cfg.class_name,
+        instance=instance or cfg.name,
+        vertices_obj=V,
+        faces=F0,
+        part_names=names,
+        face_parts=labels,
+        keypoint_names=tuple(mod.KEYPOINT_NAMES),
+        keypoints_obj=np.array([tf(cfg.keypoints[k]) for k in mod.KEYPOINT_NAMES]),
+        keypoint_links=tuple(mod.KEYPOINT_LINKS),
+        collision_hulls=tuple(tf(h) for h in hulls),
+        hull_friction=np.full(len(hulls), cfg.friction),
+        mass_kg=mass_kg,
+        com_obj=com,
+        inertia_obj=inertia,
+        part_rgba=np.array([rgba.get(n, (0.6, 0.6, 0.6, 1.0)) for n in names]),
+    )
+    # keypoints off the surface: geometry in the mesh frame (cached), scaled to metres
+    kp_mesh = np.array([cfg.keypoints[k] for k in mod.KEYPOINT_NAMES])
+
+    def off_surface() -> dict[str, NDArray[Any]]:
+        tri = V0[F0]
+        d = _point_triangle_distance(kp_mesh, tri)
+        return {"outside": np.where(_inside(kp_mesh, tri), 0.0, d)}
+
+    key = mesh_cache.cache_key("keypoints", files.digest(cfg.mesh), mesh_io.MERGE_TOL, kp_mesh)
+    kp_off = mesh_cache.cached(folder, key, off_surface)["outside"] * s
+    warnings = _warnings(cfg, model, dict(lab.caught), note, kp_off)
+    T = np.eye(4)
+    T[:3, :3] = s * R
+    T[:3, 3] = t
+    return LoadedMesh(model, cfg, tuple(warnings), note, part_mass, T)
+
+
+def load_mesh_object(
+    *, spec: str, scale: float = 1.0, instance: str = "", seed: int = 0
+) -> ObjectModel:
+    """Object from a spec file (module doc). ``scale`` multiplies the spec's own scale.
+
+    ``instance`` renames the instance (default: the spec's ``name``, else the file's stem);
+    ``seed`` is accepted for a uniform factory signature and ignored (an external mesh has
+    one instance). Warnings (``LoadedMesh.warnings``) are logged.
+    """
+    loaded = load(spec, scale=scale, instance=instance)
+    for w in loaded.warnings:
+        log.warning("object spec %s: %s", loaded.spec.spec, w)
+    return loaded.model
