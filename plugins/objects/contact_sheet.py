@@ -1,6 +1,8 @@
-"""Contact sheet of every canonical object: part colours, keypoints, labels.
+"""Contact sheet of objects: part colours, keypoints, labels.
 
-``python -m taskgrasp_plugins.objects.contact_sheet OUT.png`` renders each object in its own
+``python -m taskgrasp_plugins.objects.contact_sheet OUT.png [--spec SPEC.yaml ...]`` renders
+every canonical object and the mug, or the objects of the given external-mesh specs (the same
+as ``taskgrasp-object check SPEC... --out OUT.png`` draws), each in its own
 small MuJoCo scene (visual-only geoms, one per part, coloured by ``part_rgba``; keypoints as
 small spheres; skeleton links as capsules) from an oblique camera, then tiles the views with
 OpenCV and writes the labels. Rendering is offscreen (EGL by default).
@@ -111,14 +113,30 @@ def _label(obj: ObjectModel) -> list[str]:
     return [f"{obj.class_name} / {obj.instance}", f"{dims} mm  {1000 * obj.mass_kg:.0f} g"]
 
 
-def contact_sheet(objects: Sequence[ObjectModel], columns: int = 4) -> np.ndarray:
-    """Tile the renders of ``objects`` (BGR uint8, for cv2.imwrite)."""
+def spec_objects(specs: Sequence[str | Path]) -> list[ObjectModel]:
+    """The objects of external-mesh spec files, in order."""
+    from taskgrasp_plugins.objects.mesh_spec import load_mesh_object
+
+    return [load_mesh_object(spec=str(p)) for p in specs]
+
+
+def contact_sheet(
+    objects: Sequence[ObjectModel],
+    columns: int = 4,
+    captions: Sequence[Sequence[str]] | None = None,
+) -> np.ndarray:
+    """Tile the renders of ``objects`` (BGR uint8, for cv2.imwrite).
+
+    Each tile is labelled with the class, instance, size and mass, then the lines of its
+    ``captions`` entry (for example the spec file and its warnings), then the part colours.
+    """
     import cv2
 
     tiles = []
-    for obj in objects:
+    for k, obj in enumerate(objects):
         img = cv2.cvtColor(render_object(obj), cv2.COLOR_RGB2BGR)
-        for i, line in enumerate(_label(obj)):
+        lines = _label(obj) + list(captions[k] if captions is not None else [])
+        for i, line in enumerate(lines):
             cv2.putText(img, line, (8, 22 + 20 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
                         (20, 20, 20), 1, cv2.LINE_AA)  # fmt: skip
         y = TILE_PX - 10
@@ -143,8 +161,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path, help="output PNG path")
     ap.add_argument("--columns", type=int, default=4)
+    ap.add_argument("--spec", action="append", default=[], help="external-mesh spec (repeat)")
     args = ap.parse_args(argv)
-    sheet = contact_sheet(canonical_objects(), args.columns)
+    objects = spec_objects(args.spec) if args.spec else canonical_objects()
+    captions = [[Path(p).name] for p in args.spec] if args.spec else None
+    sheet = contact_sheet(objects, args.columns, captions)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(args.out), sheet)
     print(f"wrote {args.out} ({sheet.shape[1]}x{sheet.shape[0]})")
