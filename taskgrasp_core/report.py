@@ -105,7 +105,10 @@ def wilson_interval(k: int, n: int, z: float = Z_95) -> tuple[float, float]:
     z2 = z * z
     centre = (k + z2 / 2.0) / (n + z2)
     half = z / (n + z2) * math.sqrt(k * (n - k) / n + z2 / 4.0)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # At 0/n and n/n the bound is exact; rounding would leave it a hair inside (or outside).
+    lo = 0.0 if k == 0 else max(0.0, centre - half)
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return lo, hi
 
 
 @dataclass(frozen=True)
@@ -830,12 +833,13 @@ def chart(table: TableOne, path: Path, title: str, subtitle: str = "") -> None:
                     continue
                 pct = prop.percent or 0.0
                 lo, hi = prop.interval_percent or (pct, pct)
+                err = [[max(0.0, pct - lo)], [max(0.0, hi - pct)]]
                 ax.bar(
                     x,
                     pct,
                     width * 0.9,
                     color=MODEL_COLOURS[model],
-                    yerr=[[pct - lo], [hi - pct]],
+                    yerr=err,
                     capsize=3,
                     error_kw={"elinewidth": 1.0, "ecolor": "black"},
                 )

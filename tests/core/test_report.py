@@ -109,6 +109,15 @@ def test_wilson_matches_hand_computed_values():
     assert (lo3, hi3) == pytest.approx((1 - hi7, 1 - lo7))
     lo100, hi100 = wilson_interval(80, 100)
     assert hi100 - lo100 < hi - lo
+    # The bounds at 0/n and n/n are exact, so a bar's error bar is never negative.
+    assert all(
+        wilson_interval(n, n)[1] == 1.0 and wilson_interval(0, n)[0] == 0.0 for n in range(1, 200)
+    )
+    assert all(
+        wilson_interval(k, n)[0] <= k / n <= wilson_interval(k, n)[1]
+        for n in range(1, 60)
+        for k in range(n + 1)
+    )
     for k, n in [(-1, 10), (11, 10), (0, 0)]:
         with pytest.raises(ValueError, match="0 <= k <= n"):
             wilson_interval(k, n)
