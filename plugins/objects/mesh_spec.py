@@ -569,7 +569,10 @@ def load(spec: str | os.PathLike[str], scale: float = 1.0, instance: str = "") -
     mod = cfg.module
     names = tuple(mod.PART_NAMES)
     files = _Files(folder)
-    a = files.repaired(cfg.mesh)
+    try:
+        a = files.repaired(cfg.mesh)
+    except ConfigError as exc:
+        raise err(f"mesh: {exc}") from None
     V0, F0, src = a["vertices"], a["faces"], a["face_source"]
     note = str(a["note"])
     per_vertex = cfg.parts.labels_file is not None and cfg.parts.labels_per == "vertex"
@@ -578,7 +581,12 @@ def load(spec: str | os.PathLike[str], scale: float = 1.0, instance: str = "") -
         files.raw(cfg.mesh) if per_vertex else None,
     )  # fmt: skip
     labels = lab.face_parts
-    hulls = [h for h in files.hulls(cfg) if len(h) >= 4 and _full_rank(h)]
+    try:
+        hulls = [h for h in files.hulls(cfg) if len(h) >= 4 and _full_rank(h)]
+    except ConfigError as exc:
+        if str(exc).startswith("object spec"):
+            raise
+        raise err(f"collision_mesh: {exc}") from None
     if not hulls:
         raise err(f"collision ({cfg.collision}): no convex piece with volume")
 

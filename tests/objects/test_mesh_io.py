@@ -85,7 +85,9 @@ def test_units_and_up_axis(tmp_path):
 
 def test_binary_garbage_is_a_config_error_naming_the_file(tmp_path):
     (tmp_path / "scan.stl").write_bytes(b"\xd2\x00\xff" * 40)
-    with pytest.raises(ConfigError, match=r"scan\.stl.*no triangles"):
+    with pytest.raises(
+        ConfigError, match=r"spec\.yaml: mesh: mesh file .*scan\.stl: holds no triangles"
+    ):
         load_mesh_object(spec=str(_write_spec(tmp_path, "scan.stl")))
 
 
