@@ -800,6 +800,13 @@ def rows_records(rows: Sequence[Row], by: Sequence[str]) -> list[dict[str, Any]]
 MODEL_COLOURS = {"baseline": "#7f7f7f", "handover": "#1f77b4", "tool_use": "#d62728"}
 
 
+def _empty_label(mc: ModelCells) -> str:
+    """Why a bar of the chart is empty."""
+    if mc.stable.n == 0:
+        return f"{mc.errors}\nerrors" if mc.errors else "no\ntrials"
+    return "none\nstable" if mc.stable.k == 0 else "not\njudged"
+
+
 def chart(table: TableOne, path: Path, title: str, subtitle: str = "") -> None:
     """Bar chart of Table I: one panel per measure, classes along x, one bar per column group
     with its Wilson 95 % interval as an error bar and ``k/n`` above it, the paper's values as
@@ -824,11 +831,11 @@ def chart(table: TableOne, path: Path, title: str, subtitle: str = "") -> None:
                     ax.text(
                         x,
                         1.5,
-                        "no\ntrials",
+                        _empty_label(mc),
                         ha="center",
                         va="bottom",
                         fontsize=6.5,
-                        color="#666666",
+                        color="#b22222" if mc.errors and not mc.stable.n else "#666666",
                     )
                     continue
                 pct = prop.percent or 0.0
@@ -847,7 +854,10 @@ def chart(table: TableOne, path: Path, title: str, subtitle: str = "") -> None:
                 label_y = hi + 1.5
                 if paper is not None and paper > hi - 6:
                     label_y = max(label_y, paper + 4.0)  # above the diamond, not under it
-                ax.text(x, label_y, f"{prop.k}/{prop.n}", ha="center", va="bottom", fontsize=7)
+                label = f"{prop.k}/{prop.n}"
+                if measure == "stable" and mc.errors:
+                    label += f"\n+{mc.errors} err"
+                ax.text(x, label_y, label, ha="center", va="bottom", fontsize=7)
                 if paper is not None:
                     ax.plot(
                         x,
@@ -1039,7 +1049,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             _write_atomic(args.csv, _csv(records).encode())
         if args.chart:
             n = len({t.grasp_key for t in result.trials if t.column is not None})
-            chart(classes, args.chart, f"Table I in simulation: {n} grasps", result.summary())
+            errors = sum(len(ts) for ts in error_groups(result.trials).values())
+            subtitle = (
+                f"{result.summary()}; {errors} ended in an error" if errors else result.summary()
+            )
+            chart(classes, args.chart, f"Table I in simulation: {n} grasps", subtitle)
     except OSError as exc:
         print(f"taskgrasp-report: cannot write {exc.filename}: {exc.strerror}", file=sys.stderr)
         return EXIT_USAGE

@@ -21,6 +21,7 @@ from taskgrasp_core.report import (
     Z_95,
     DamagedResultError,
     Proportion,
+    _empty_label,
     _write_atomic,
     build_parser,
     group_rows,
@@ -434,3 +435,16 @@ def test_a_rerun_that_got_through_replaces_the_error(tmp_path):
     assert (cells.stable.k, cells.stable.n, cells.errors) == (1, 1, 0)
     assert cells.handover_ok.k == 1
     assert any("the rerun is counted" in n for n in table.notes)
+
+
+def test_empty_chart_bars_say_why(tmp_path):
+    results = [
+        _result("cup", status="error"),
+        _result("spoon", stable=False),
+        _result("brush", judgements={}),
+    ]
+    rows = table_one([read_trial(p) for p in _write(tmp_path, results)]).rows
+    assert _empty_label(rows[("cup",)]["baseline"]) == "1\nerrors"
+    assert _empty_label(rows[("cup",)]["handover"]) == "no\ntrials"
+    assert _empty_label(rows[("spoon",)]["baseline"]) == "none\nstable"
+    assert _empty_label(rows[("brush",)]["baseline"]) == "not\njudged"
