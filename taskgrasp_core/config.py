@@ -88,18 +88,36 @@ class ObjectConf:
 
 @dataclass
 class TaskConf:
-    """The task the grasp is for: ``handover``, ``tool_use`` or ``pour``."""
+    """The task the grasp is for (``handover``, ``tool_use`` or ``pour``), and the other tasks
+    the executed grasp is judged for too (``also_judge``), so one trial fills several columns.
+    """
 
     name: str = MISSING
+    also_judge: list[str] = field(default_factory=list)
+
+
+SEED_SOURCES = ("task", "uniform")
 
 
 @dataclass
 class ConstraintsConf:
-    """Criterion weights of eq. 2 (normalised to sum 1) and each criterion's settings."""
+    """Criterion weights of eq. 2 (normalised to sum 1), each criterion's settings, and the
+    task model.
+
+    ``seeds`` says where the sampler's seed weights come from: ``task`` (T_i of the task
+    model, the paper's method) or ``uniform`` (the baseline). ``task_model`` selects the task
+    model provider (``{name: spherical_gmm, ...settings}``; null: none), and ``model`` which of
+    its models scores the trial: null for the model of the trial's class and task, or a name
+    such as ``screwdriver/tool_use`` (another class's model, mapped by keypoint names) or a
+    model file path.
+    """
 
     name: str = MISSING
     weights: dict[str, float] = field(default_factory=dict)
     criteria: dict[str, Any] = field(default_factory=dict)
+    seeds: str = "uniform"
+    model: Optional[str] = None  # noqa: UP045 - OmegaConf reads typing.Optional
+    task_model: Any = None
 
 
 @dataclass
@@ -188,9 +206,13 @@ class TrialSettings:
     seed: int
     object: ObjectChoice
     task: str
+    also_judge: tuple[str, ...]
     weights: Mapping[str, float]
     criteria_settings: Mapping[str, Mapping[str, Any]]
     filters: Mapping[str, Mapping[str, Any]]
+    seeds: str
+    task_model: ProviderChoice | None
+    task_model_name: str | None
     sim: ProviderChoice
     gripper: ProviderChoice
     fusion: ProviderChoice
@@ -314,13 +336,34 @@ def unpack(cfg: DictConfig) -> TrialSettings:
     filters = _filters(sampling.get("filters") if sampling is not None else None)
     criteria_settings = _plain(cfg.constraints.criteria, "constraints.criteria")
     weights = _plain(cfg.constraints.weights, "constraints.weights")
+    seeds = str(cfg.constraints.seeds)
+    if seeds not in SEED_SOURCES:
+        raise ConfigError(f"constraints.seeds: expected one of {list(SEED_SOURCES)}, got {seeds!r}")
+    task_model = None
+    if cfg.constraints.get("task_model") is not None:
+        tm = _plain(cfg.constraints.task_model, "constraints.task_model")
+        if "name" not in tm:
+            raise ConfigError(
+                f"constraints.task_model: expected a mapping with a 'name' key, got {tm!r}"
+            )
+        task_model = ProviderChoice("constraints.task_model", str(tm.pop("name")), tm)
+    elif seeds == "task":
+        raise ConfigError(
+            "constraints.seeds: 'task' draws seeds from a task model, but "
+            "constraints.task_model is null; set one or use seeds=uniform"
+        )
+    model = cfg.constraints.get("model")
     return TrialSettings(
         seed=int(cfg.seed),
         object=obj,
         task=str(cfg.task.name),
+        also_judge=tuple(str(t) for t in cfg.task.get("also_judge") or ()),
         weights=weights,
         criteria_settings={k: dict(v or {}) for k, v in criteria_settings.items()},
         filters=filters,
+        seeds=seeds,
+        task_model=task_model,
+        task_model_name=None if model is None else str(model),
         sim=_provider(cfg, "sim"),
         gripper=_provider(cfg, "gripper"),
         fusion=_provider(cfg, "fusion"),

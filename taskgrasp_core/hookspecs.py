@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 import pluggy
 
 if TYPE_CHECKING:
-    from taskgrasp_core.pipeline import TrialRecord
+    from taskgrasp_core.records import TrialRecord
     from taskgrasp_core.types import ObjectModel
 
 PROJECT = "taskgrasp"
@@ -74,10 +74,29 @@ def taskgrasp_register_fusion() -> Mapping[str, Factory] | None:
 
 @hookspec
 def taskgrasp_register_keypoint_detectors() -> Mapping[str, Factory] | None:
-    """Register keypoint detectors: ``{name: factory}``.
+    """Register keypoint providers: ``{name: factory}``.
 
-    ``factory(**settings)`` returns a :class:`~taskgrasp_core.protocols.KeypointDetector`.
-    Selected by the ``keypoints`` config group. Results of all plugins are merged.
+    ``factory(**settings)`` returns a :class:`~taskgrasp_core.protocols.KeypointDetector`
+    (sees the views and the class's keypoint schema) or a
+    :class:`~taskgrasp_core.protocols.GroundTruthKeypoints` (the oracle, which reads the
+    observation's ground truth by name). Selected by the ``keypoints`` config group. Results of
+    all plugins are merged.
+    """
+
+
+# --- task and object constraints -----------------------------------------------------------
+
+
+@hookspec
+def taskgrasp_register_task_models() -> Mapping[str, Factory] | None:
+    """Register task model families (Section III-C): ``{name: factory}``.
+
+    ``factory(model=..., **settings)`` returns a :class:`~taskgrasp_core.protocols.TaskModel`
+    scoring every cloud point for a class and task (T_i); ``model`` is ``constraints.model``
+    (None: the model of the trial's class and task). Selected by
+    ``constraints.task_model.name``. The pipeline fills ``ScoringContext.point_scores`` and
+    the sampler's seed weights from the one array it returns. Results of all plugins are
+    merged.
     """
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -16,28 +17,59 @@ from numpy.typing import NDArray
 
 from taskgrasp_core.geometry import invert, transform_points
 from taskgrasp_core.hookspecs import hookimpl
-from taskgrasp_core.pipeline import TrialRecord
-from taskgrasp_core.types import CameraSpec, Grasp, ScoredGrasp
+from taskgrasp_core.records import TrialRecord
+from taskgrasp_core.types import CameraSpec, Grasp, Keypoints3D, ScoredGrasp
 
-RESULT_SCHEMA_VERSION = 1
-# The paper's symbols for the built-in criteria names.
-PAPER_SYMBOLS = {"contact_angle": "P1", "surface_quality": "P2", "task": "P3"}
+RESULT_SCHEMA_VERSION = 2
 
 
 def _list(a: Any) -> Any:
     return None if a is None else np.asarray(a, dtype=np.float64).round(6).tolist()
 
 
-def _score(sg: ScoredGrasp | None) -> dict[str, Any] | None:
+def _score(sg: ScoredGrasp | None, symbols: Mapping[str, str]) -> dict[str, Any] | None:
+    """Score breakdown: each criterion under the paper's symbol its plugin declares (P1, P2,
+    P3; ``paper_symbol``), the total, and every term by criterion name."""
     if sg is None:
         return None
-    out: dict[str, Any] = {"P1": None, "P2": None, "P3": None}
+    out: dict[str, Any] = {s: None for s in sorted(set(symbols.values())) if s.startswith("P")}
     for name, value in sg.terms.items():
-        if name in PAPER_SYMBOLS:
-            out[PAPER_SYMBOLS[name]] = value
+        out[symbols.get(name, name)] = value
     out["total"] = sg.total
     out["by_criterion"] = dict(sg.terms)
     return out
+
+
+def _skeleton(kp: Keypoints3D | None) -> dict[str, Any] | None:
+    if kp is None:
+        return None
+    return {n: _list(p) for n, p in zip(kp.names, kp.positions_world, strict=True)}
+
+
+def _verdict(v: Any) -> dict[str, Any] | None:
+    if v is None:
+        return None
+    return {
+        "suitable": bool(v.suitable),
+        "reason": v.reason,
+        "contact_parts": list(v.contact_parts),
+    }
+
+
+def _task_model(record: TrialRecord) -> dict[str, Any] | None:
+    s = record.settings
+    if s.task_model is None:
+        return None
+    ts = record.task_scores
+    return {
+        "provider": s.task_model.name,
+        "model": None if ts is None else ts.model,
+        "requested": s.task_model_name,
+        "seeds": s.seeds,
+        "frames": None if ts is None else dict(ts.frames),
+        "notes": [] if ts is None else list(ts.notes),
+        "unavailable": record.task_scores_note,
+    }
 
 
 def _grasp(g: Grasp | None) -> dict[str, Any] | None:
@@ -77,8 +109,9 @@ def result_dict(record: TrialRecord) -> dict[str, Any]:
         "fusion": s.fusion.name,
         "keypoints_detector": s.keypoints.name,
         "seed": s.seed,
+        "task_model": _task_model(record),
         "grasp": _grasp(record.best.grasp if record.best else None),
-        "score": _score(record.best),
+        "score": _score(record.best, record.criterion_symbols),
         "candidates": {
             "seeds": record.n_seeds,
             "closed": record.n_closed,
@@ -98,12 +131,14 @@ def result_dict(record: TrialRecord) -> dict[str, Any]:
         "suitability": None
         if suit is None
         else {"reason": suit.reason, "contact_parts": list(suit.contact_parts)},
-        "keypoints": None
+        "judgements": {t: _verdict(v) for t, v in record.judgements.items()},
+        "keypoints_source": record.keypoints_source,
+        "keypoints": _skeleton(record.keypoints),
+        "keypoints_confidence": None
         if record.keypoints is None
-        else {
-            n: _list(p)
-            for n, p in zip(record.keypoints.names, record.keypoints.positions_world, strict=True)
-        },
+        else dict(zip(record.keypoints.names, record.keypoints.confidence.tolist(), strict=True)),
+        "keypoints_missing": None if record.keypoints is None else dict(record.keypoints.missing),
+        "keypoints_truth": _skeleton(record.keypoints_truth),
         "cloud_points": 0 if record.cloud is None else len(record.cloud),
         "timings_s": {k: round(v, 4) for k, v in record.timings_s.items()},
         "config": s.config,

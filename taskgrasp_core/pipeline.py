@@ -13,7 +13,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -21,62 +21,36 @@ import numpy as np
 import pluggy
 
 from taskgrasp_core.config import TrialSettings
-from taskgrasp_core.errors import ConfigError, TaskGraspError
+from taskgrasp_core.errors import ConfigError, InputError, TaskGraspError
 from taskgrasp_core.geometry import invert, make_pose, rot_z, transform_points
 from taskgrasp_core.plugins import Registry, factory_parameters
 from taskgrasp_core.protocols import (
     FusionMethod,
     GraspSampler,
     GripperModel,
+    GroundTruthKeypoints,
     KeypointDetector,
     SimulatorBackend,
+    TaskModel,
 )
-from taskgrasp_core.scoring import GraspFilter, Scorer, ScoringContext, normalised_weights
+from taskgrasp_core.records import KEYPOINTS_FROM_DETECTOR, KEYPOINTS_FROM_TRUTH, TrialRecord
+from taskgrasp_core.scoring import (
+    Criterion,
+    GraspFilter,
+    Scorer,
+    ScoringContext,
+    normalised_weights,
+)
 from taskgrasp_core.types import (
-    CameraSpec,
-    ExecutionResult,
     Keypoints3D,
     ObjectModel,
-    RGBDView,
+    Observation,
     SceneSpec,
-    SceneState,
-    ScoredGrasp,
     SurfaceCloud,
+    TaskScores,
 )
 
 log = logging.getLogger("taskgrasp")
-
-
-@dataclass
-class TrialRecord:
-    """Everything one trial produced; observers turn it into files.
-
-    Fields stay None when the trial ended before the stage that fills them.
-    """
-
-    settings: TrialSettings
-    status: str = "running"  # "ok" | "no_grasp" | "error"
-    error: str | None = None
-    error_stage: str | None = None
-    config_error: bool = False  # the failure was a bad config value (the user's to fix)
-    object: ObjectModel | None = None
-    scale: float = 1.0
-    T_world_obj_initial: np.ndarray | None = None
-    scene: SceneState | None = None
-    views: tuple[RGBDView, ...] = ()
-    cloud: SurfaceCloud | None = None
-    keypoints: Keypoints3D | None = None
-    keypoints_truth: Keypoints3D | None = None
-    candidates: tuple[ScoredGrasp, ...] = ()
-    best: ScoredGrasp | None = None
-    n_seeds: int = 0
-    n_closed: int = 0
-    execution: ExecutionResult | None = None
-    suitability: Any = None
-    overview_camera: CameraSpec | None = None
-    overview_before: np.ndarray | None = None
-    overview_after: np.ndarray | None = None
-    timings_s: dict[str, float] = field(default_factory=dict)
 
 
 @contextmanager
@@ -143,15 +117,15 @@ def run_trial(
 ) -> TrialRecord:
     """Run one trial and notify observers; never raises for a failure inside the trial."""
     record = TrialRecord(settings)
-    sim: SimulatorBackend | None = None
+    opened: list[SimulatorBackend] = []
     try:
-        sim = _run_stages(record, settings, registry, pm)
+        _run_stages(record, settings, registry, pm, opened)
     except Exception:
         if record.status != "error":  # failure outside a stage
             record.status = "error"
             record.error = traceback.format_exc(limit=3)
     finally:
-        if sim is not None:
+        for sim in opened:  # closed whatever stage failed
             try:
                 sim.close()
             except Exception:
@@ -160,10 +134,181 @@ def run_trial(
     return record
 
 
-def _run_stages(
-    record: TrialRecord, settings: TrialSettings, registry: Registry, pm: pluggy.PluginManager
-) -> SimulatorBackend:
-    rng = np.random.default_rng(settings.seed)
+@dataclass(frozen=True)
+class Planner:
+    """The providers that turn an observation into a grasp, built once per trial.
+
+    Planning needs no simulator: it reads only the :class:`Observation` (views, class,
+    support plane; ground truth only through a :class:`GroundTruthKeypoints` provider).
+    """
+
+    fusion: FusionMethod
+    keypoints: KeypointDetector | GroundTruthKeypoints
+    task_model: TaskModel | None
+    task_model_required: bool
+    gripper: GripperModel
+    sampler: GraspSampler
+    criteria: Mapping[str, Criterion]
+    weights: Mapping[str, float]
+    filters: Mapping[str, GraspFilter]
+    seeds_from_task: bool
+
+
+def build_planner(settings: TrialSettings, registry: Registry) -> Planner:
+    """Create every planning provider from the registry with its config group's settings."""
+    fusion: FusionMethod = registry.create(
+        "fusion", settings.fusion.name, settings.fusion.settings, "fusion"
+    )
+    keypoints = registry.create(
+        "keypoints", settings.keypoints.name, settings.keypoints.settings, "keypoints"
+    )
+    if not isinstance(keypoints, KeypointDetector | GroundTruthKeypoints):
+        raise ConfigError(
+            f"keypoints.name: {settings.keypoints.name!r} built a {type(keypoints).__name__}, "
+            "which has neither detect(views, schema) nor from_truth(truth, schema)"
+        )
+    task_model: TaskModel | None = None
+    if settings.task_model is not None:
+        tm = settings.task_model
+        task_model = registry.create(
+            "task_models", tm.name, {**tm.settings, "model": settings.task_model_name}, tm.group
+        )
+    gripper: GripperModel = registry.create(
+        "grippers", settings.gripper.name, settings.gripper.settings, "gripper"
+    )
+    sampler: GraspSampler = registry.create(
+        "samplers", settings.sampling.name, settings.sampling.settings, "sampling"
+    )
+    weights = normalised_weights(settings.weights)
+    criteria = {
+        name: registry.create(
+            "criteria",
+            name,
+            settings.criteria_settings.get(name, {}),
+            f"constraints.criteria.{name}",
+        )
+        for name in settings.weights
+    }
+    filters: dict[str, GraspFilter] = {
+        name: registry.create("filters", name, opts, f"sampling.filters.{name}")
+        for name, opts in settings.filters.items()
+    }
+    seeds_from_task = settings.seeds == "task"
+    # A criterion that reads the task scores with a positive weight needs them.
+    reads_scores = any(getattr(criteria[n], "needs_point_scores", False) for n in weights)
+    return Planner(
+        fusion=fusion,
+        keypoints=keypoints,
+        task_model=task_model,
+        task_model_required=seeds_from_task or reads_scores,
+        gripper=gripper,
+        sampler=sampler,
+        criteria=criteria,
+        weights=weights,
+        filters=filters,
+        seeds_from_task=seeds_from_task,
+    )
+
+
+def locate_keypoints(
+    provider: KeypointDetector | GroundTruthKeypoints, observation: Observation
+) -> tuple[Keypoints3D, str]:
+    """The skeleton to plan with and where it came from.
+
+    A detector sees the views and the schema only; the ground truth goes to a
+    :class:`GroundTruthKeypoints` provider alone, and only when the source has one.
+    """
+    if isinstance(provider, GroundTruthKeypoints):
+        if observation.keypoints_truth is None:
+            raise InputError(
+                f"keypoints: the {type(provider).__name__} reads ground truth, which the "
+                f"observation source {observation.source or '(unnamed)'!r} does not have; "
+                "choose a detector (e.g. keypoints=hourglass) for recorded data"
+            )
+        return provider.from_truth(observation.keypoints_truth, observation.schema), (
+            KEYPOINTS_FROM_TRUTH
+        )
+    return provider.detect(observation.views, observation.schema), KEYPOINTS_FROM_DETECTOR
+
+
+def score_points(
+    planner: Planner, cloud: SurfaceCloud, keypoints: Keypoints3D, schema_class: str, task: str
+) -> tuple[TaskScores | None, str | None]:
+    """T_i of the task model, or (None, why) when there is none and none is required."""
+    if planner.task_model is None:
+        return None, "no task model configured (constraints.task_model: null)"
+    try:
+        return planner.task_model.point_scores(cloud, keypoints, schema_class, task), None
+    except TaskGraspError as exc:
+        if planner.task_model_required:
+            raise
+        return None, str(exc)
+
+
+def plan(
+    record: TrialRecord,
+    planner: Planner,
+    observation: Observation,
+    task: str,
+    rng: np.random.Generator,
+) -> None:
+    """Fuse, find the skeleton, score the points for the task, generate and refine grasps.
+
+    Fills the record's cloud, keypoints, task scores and candidates stage by stage.
+    """
+    with _stage(record, "fusion"):
+        record.cloud = planner.fusion.fuse(observation.views)
+    with _stage(record, "keypoints"):
+        record.keypoints, record.keypoints_source = locate_keypoints(planner.keypoints, observation)
+    with _stage(record, "task_model"):
+        record.task_scores, record.task_scores_note = score_points(
+            planner, record.cloud, record.keypoints, observation.schema.class_name, task
+        )
+    with _stage(record, "grasp_generation"):
+        scores = None if record.task_scores is None else record.task_scores.values
+        context = ScoringContext(
+            cloud=record.cloud,
+            gripper=planner.gripper.spec,
+            support_z_m=observation.support_z_m,
+            task=task,
+            object_class=observation.schema.class_name,
+            keypoints=record.keypoints,
+            point_scores=scores,
+        )
+        scorer = Scorer(planner.criteria, planner.weights, context)
+        filters = planner.filters
+
+        def accept(g: Any) -> bool:
+            return all(f(g, context) for f in filters.values())
+
+        # The seed weights and P3 read one and the same array (Section III-D).
+        seed_weights = scores if planner.seeds_from_task else None
+        gen = planner.sampler.generate(
+            record.cloud,
+            planner.gripper,
+            observation.support_z_m,
+            seed_weights,
+            scorer,
+            accept,
+            rng,
+        )
+        record.candidates = gen.candidates
+        record.best = gen.best
+        record.n_seeds, record.n_closed = gen.n_seeds, gen.n_closed
+
+
+def observe_in_simulation(
+    record: TrialRecord,
+    settings: TrialSettings,
+    registry: Registry,
+    sim: SimulatorBackend,
+    rng: np.random.Generator,
+) -> Observation:
+    """Make the trial's object, settle it in ``sim`` and render the views.
+
+    The simulator is the observation source: its ground truth is set aside in the observation
+    for the oracle and for result.json, never handed to a detector.
+    """
     with _stage(record, "object"):
         factory = registry.factory("objects", settings.object.name, "object.name")
         record.scale = float(rng.uniform(*settings.object.scale_range))
@@ -171,96 +316,79 @@ def _run_stages(
         record.object = obj
         T_init = initial_object_pose(obj, settings, rng)
         record.T_world_obj_initial = T_init
-    with _stage(record, "plugins"):
-        sim = registry.create("simulators", settings.sim.name, settings.sim.settings, "sim")
-        fusion: FusionMethod = registry.create(
-            "fusion", settings.fusion.name, settings.fusion.settings, "fusion"
-        )
-        detector: KeypointDetector = registry.create(
-            "keypoints", settings.keypoints.name, settings.keypoints.settings, "keypoints"
-        )
-        gripper: GripperModel = registry.create(
-            "grippers", settings.gripper.name, settings.gripper.settings, "gripper"
-        )
-        sampler: GraspSampler = registry.create(
-            "samplers", settings.sampling.name, settings.sampling.settings, "sampling"
-        )
-        weights = normalised_weights(settings.weights)
-        criteria = {
-            name: registry.create(
-                "criteria",
-                name,
-                settings.criteria_settings.get(name, {}),
-                f"constraints.criteria.{name}",
-            )
-            for name in settings.weights
-        }
-        filters: dict[str, GraspFilter] = {
-            name: registry.create("filters", name, opts, f"sampling.filters.{name}")
-            for name, opts in settings.filters.items()
-        }
     with _stage(record, "scene"):
-        scene = SceneSpec(settings.layout, obj, T_init)
-        record.scene = sim.reset(scene, settings.seed)
+        record.scene = sim.reset(SceneSpec(settings.layout, obj, T_init), settings.seed)
     with _stage(record, "render"):
-        cameras = settings.rig.cameras(settings.layout)
-        record.views = sim.render(cameras)
-    with _stage(record, "fusion"):
-        record.cloud = fusion.fuse(record.views)
-    with _stage(record, "keypoints"):
-        record.keypoints_truth = sim.keypoints_world()
-        record.keypoints = detector.detect(record.views, obj, record.keypoints_truth)
-    with _stage(record, "grasp_generation"):
-        context = ScoringContext(
-            cloud=record.cloud,
-            gripper=gripper.spec,
+        views = sim.render(settings.rig.cameras(settings.layout))
+        record.observation = Observation(
+            views=views,
+            schema=obj.keypoint_schema,
             support_z_m=record.scene.support_z_m,
-            task=settings.task,
-            object_class=obj.class_name,
-            keypoints=record.keypoints,
+            keypoints_truth=sim.keypoints_world(),
+            source=f"sim:{settings.sim.name}",
         )
-        scorer = Scorer(criteria, weights, context)
+    return record.observation
 
-        def accept(g: Any) -> bool:
-            return all(f(g, context) for f in filters.values())
 
-        gen = sampler.generate(
-            record.cloud, gripper, record.scene.support_z_m, None, scorer, accept, rng
+def _run_stages(
+    record: TrialRecord,
+    settings: TrialSettings,
+    registry: Registry,
+    pm: pluggy.PluginManager,
+    opened: list[SimulatorBackend],
+) -> None:
+    rng = np.random.default_rng(settings.seed)
+    with _stage(record, "plugins"):
+        sim: SimulatorBackend = registry.create(
+            "simulators", settings.sim.name, settings.sim.settings, "sim"
         )
-        record.candidates = gen.candidates
-        record.best = gen.best
-        record.n_seeds, record.n_closed = gen.n_seeds, gen.n_closed
+        opened.append(sim)
+        planner = build_planner(settings, registry)
+        record.criterion_symbols = {
+            name: str(getattr(crit, "paper_symbol", name))
+            for name, crit in planner.criteria.items()
+        }
+    observation = observe_in_simulation(record, settings, registry, sim, rng)
+    plan(record, planner, observation, settings.task, rng)
     if settings.output.scene_png:
         with _stage(record, "picture"):
             record.overview_camera = settings.rig.overview(settings.layout)
             record.overview_before = sim.render([record.overview_camera])[0].rgb
     if record.best is None:
         record.status = "no_grasp"
-        return sim
+        return
     with _stage(record, "execution"):
-        record.execution = sim.execute(record.best.grasp, gripper.spec, settings.protocol)
+        record.execution = sim.execute(record.best.grasp, planner.gripper.spec, settings.protocol)
     with _stage(record, "suitability"):
-        record.suitability = judge(pm, record)
+        record.judgements = judge_tasks(pm, record, (settings.task, *settings.also_judge))
+        record.suitability = record.judgements.get(settings.task)
     if settings.output.scene_png and record.overview_camera is not None:
         with _stage(record, "picture"):
             record.overview_after = sim.render([record.overview_camera])[0].rgb
     record.status = "ok"
-    return sim
 
 
-def judge(pm: pluggy.PluginManager, record: TrialRecord) -> Any:
-    """Ask the suitability hook about the fingers' contacts (engine contacts if any, else the
-    planned ones), in the object frame at its rest pose."""
+def judge_tasks(
+    pm: pluggy.PluginManager, record: TrialRecord, tasks: tuple[str, ...]
+) -> dict[str, Any]:
+    """Ask the suitability hook about the fingers' contacts for each of ``tasks`` (engine
+    contacts if any, else the planned ones), in the object frame at its rest pose.
+
+    One executed grasp answers for every task; a task no judge knows maps to None.
+    """
     if record.object is None or record.execution is None or record.scene is None:
-        return None
+        return {}
     contacts = record.execution.finger_contacts_obj
     if len(contacts) == 0 and record.best is not None:
         contacts = transform_points(
             invert(record.scene.T_world_obj), record.best.grasp.contacts_world
         )
-    return pm.hook.taskgrasp_judge_suitability(
-        obj=record.object, task=record.settings.task, contacts_obj=contacts
-    )
+    out: dict[str, Any] = {}
+    for task in dict.fromkeys(tasks):
+        out[task] = pm.hook.taskgrasp_judge_suitability(
+            obj=record.object, task=task, contacts_obj=contacts
+        )
+    return out
 
 
 def notify_observers(pm: pluggy.PluginManager, record: TrialRecord, run_dir: Path) -> list[str]:
@@ -287,5 +415,17 @@ def summary(record: TrialRecord) -> Mapping[str, Any]:
         "stable": None if ex is None else ex.stable,
         "raise_cm": None if ex is None else round(ex.final_height_m * 100, 1),
         "score": None if record.best is None else round(record.best.total, 3),
+        "P3": None if record.best is None else _symbol_term(record, "P3"),
+        "task_suitable": None if record.suitability is None else bool(record.suitability.suitable),
         "error": record.error,
     }
+
+
+def _symbol_term(record: TrialRecord, symbol: str) -> float | None:
+    """The best grasp's value of the criterion that declares ``symbol`` (None if none)."""
+    assert record.best is not None
+    for name, sym in record.criterion_symbols.items():
+        if sym == symbol:
+            value = record.best.terms.get(name)
+            return None if value is None else round(value, 3)
+    return None

@@ -34,6 +34,7 @@ PROVIDER_HOOKS: Mapping[str, str] = {
     "samplers": "taskgrasp_register_samplers",
     "criteria": "taskgrasp_register_criteria",
     "filters": "taskgrasp_register_grasp_filters",
+    "task_models": "taskgrasp_register_task_models",
 }
 
 

@@ -22,12 +22,13 @@ from taskgrasp_core.types import (
     Grasp,
     GripperSpec,
     Keypoints3D,
-    ObjectModel,
+    KeypointSchema,
     RGBDView,
     SceneSpec,
     SceneState,
     ScoredGrasp,
     SurfaceCloud,
+    TaskScores,
 )
 
 
@@ -91,13 +92,48 @@ class FusionMethod(Protocol):
 
 @runtime_checkable
 class KeypointDetector(Protocol):
-    """Finds the semantic keypoint skeleton of the object."""
+    """Finds the semantic keypoint skeleton of the object in the views.
 
-    def detect(
-        self, views: Sequence[RGBDView], obj: ObjectModel, truth: Keypoints3D | None
-    ) -> Keypoints3D:
-        """Return the 3D skeleton. ``truth`` is the simulator's ground truth where known;
-        detectors that learn from images must not use it."""
+    A detector sees the views and the class's keypoint schema only: never the object's mesh,
+    never the ground truth. Keypoints it cannot find are left out and listed in
+    :attr:`Keypoints3D.missing` with the reason.
+    """
+
+    def detect(self, views: Sequence[RGBDView], schema: KeypointSchema) -> Keypoints3D:
+        """Return the 3D skeleton (world frame) of the object of class ``schema.class_name``."""
+        ...
+
+
+@runtime_checkable
+class GroundTruthKeypoints(Protocol):
+    """A keypoint provider that reads the observation's ground truth (the simulator oracle).
+
+    This is the one named route to the truth: the pipeline hands ``truth`` only to providers
+    of this kind, records ``keypoints_source: "ground_truth"`` in result.json, and fails the
+    trial with an :class:`~taskgrasp_core.errors.InputError` when the source has no truth.
+    """
+
+    def from_truth(self, truth: Keypoints3D, schema: KeypointSchema) -> Keypoints3D:
+        """Return the skeleton to plan with, derived from the ground truth."""
+        ...
+
+
+@runtime_checkable
+class TaskModel(Protocol):
+    """Scores cloud points for a task (Section III-C): T_i, the seed weights and P3's input.
+
+    A task model gets the cloud, the detected skeleton, the class and the task: never the part
+    labels (those are for fitting and judging only).
+    """
+
+    def point_scores(
+        self, cloud: SurfaceCloud, keypoints: Keypoints3D, object_class: str, task: str
+    ) -> TaskScores:
+        """T_i in [0, 1] for every point of ``cloud`` for grasps fit for ``task``.
+
+        Raises :class:`~taskgrasp_core.errors.ConfigError` when the model cannot serve this
+        class and task (no model, or its keypoints do not match the skeleton's).
+        """
         ...
 
 

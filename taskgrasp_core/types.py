@@ -178,20 +178,60 @@ class SurfaceCloud:
 
 
 @dataclass(frozen=True)
+class KeypointSchema:
+    """The keypoint skeleton an object class defines: what a detector has to find.
+
+    This is all a keypoint detector learns about the object besides the views (never its mesh
+    or the ground truth).
+
+    Attributes:
+        class_name: object class, e.g. ``"screwdriver"``.
+        names: keypoint names in the class's fixed order.
+        links: skeleton links as index pairs into ``names``.
+    """
+
+    class_name: str
+    names: tuple[str, ...]
+    links: tuple[tuple[int, int], ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "names", tuple(str(n) for n in self.names))
+        object.__setattr__(self, "links", tuple((int(a), int(b)) for a, b in self.links))
+        if len(set(self.names)) != len(self.names):
+            raise InputError(f"KeypointSchema {self.class_name}: repeated names {self.names}")
+        k = len(self.names)
+        for a, b in self.links:
+            if not (0 <= a < k and 0 <= b < k) or a == b:
+                raise InputError(
+                    f"KeypointSchema {self.class_name}: bad link ({a}, {b}) for {k} keypoints"
+                )
+
+    @property
+    def link_names(self) -> tuple[tuple[str, str], ...]:
+        """The links as pairs of keypoint names."""
+        return tuple((self.names[a], self.names[b]) for a, b in self.links)
+
+
+@dataclass(frozen=True)
 class Keypoints3D:
     """A semantic keypoint skeleton in the world frame.
+
+    A detector reports only the keypoints it found; each keypoint of the class schema that it
+    could not find is listed in ``missing`` with the reason (e.g. seen in fewer than two views).
 
     Attributes:
         names: keypoint names, in the order of the rows of ``positions_world``.
         positions_world: (K, 3) float64, metres.
         links: pairs of indices into ``names`` joined by a skeleton link.
         confidence: (K,) float64 in [0, 1]; 1 for ground truth.
+        missing: keypoint name -> why it was not found (empty when all were).
     """
 
     names: tuple[str, ...]
     positions_world: Float
     links: tuple[tuple[int, int], ...]
     confidence: Float
+    missing: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         k = len(self.names)
@@ -200,6 +240,30 @@ class Keypoints3D:
         for a, b in self.links:
             if not (0 <= a < k and 0 <= b < k) or a == b:
                 raise InputError(f"Keypoints3D.links: bad link ({a}, {b}) for {k} keypoints")
+        clash = set(self.missing) & set(self.names)
+        if clash:
+            raise InputError(f"Keypoints3D.missing: {sorted(clash)} are also present")
+
+    @classmethod
+    def from_schema(
+        cls,
+        schema: KeypointSchema,
+        positions_world: Mapping[str, Any],
+        confidence: Mapping[str, float] | None = None,
+        missing: Mapping[str, str] | None = None,
+    ) -> Keypoints3D:
+        """A skeleton of the keypoints of ``schema`` found in ``positions_world`` (name ->
+        (3,) position), in schema order, with the schema links between found keypoints; every
+        schema keypoint not found is listed in ``missing`` (with the reason given there, or
+        "not detected")."""
+        names = tuple(n for n in schema.names if n in positions_world)
+        idx = {n: i for i, n in enumerate(names)}
+        links = tuple((idx[a], idx[b]) for a, b in schema.link_names if a in idx and b in idx)
+        conf = confidence or {}
+        why = dict(missing or {})
+        gone = {n: why.get(n, "not detected") for n in schema.names if n not in idx}
+        pos = np.array([positions_world[n] for n in names], dtype=np.float64).reshape(-1, 3)
+        return cls(names, pos, links, np.array([conf.get(n, 1.0) for n in names]), gone)
 
     def position(self, name: str) -> Float:
         """Position of the keypoint called ``name``."""
@@ -283,6 +347,11 @@ class ObjectModel:
         _array(self, "inertia_obj", np.float64, (3, 3), self.inertia_obj)
         _array(self, "part_rgba", np.float64, (len(self.part_names), 4), self.part_rgba)
 
+    @property
+    def keypoint_schema(self) -> KeypointSchema:
+        """The class's keypoint names and links (what a detector is told)."""
+        return KeypointSchema(self.class_name, self.keypoint_names, self.keypoint_links)
+
     def keypoint(self, name: str) -> Float:
         """Keypoint ``name`` in the object frame."""
         try:
@@ -338,6 +407,65 @@ class SceneState:
 
     def __post_init__(self) -> None:
         _pose(self, "T_world_obj", self.T_world_obj)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the planner sees of one scene; everything it plans from.
+
+    A simulator or a recorded capture is the source. Ground truth is set only where the source
+    has one (a simulator) and is read only by explicitly named consumers (the oracle keypoint
+    source, the judge, result.json's ``keypoints_truth``); detectors and task models never get it.
+
+    Attributes:
+        views: the masked RGB-D views.
+        schema: the object's class and its keypoint skeleton.
+        support_z_m: height of the plane the object rests on (world z, metres).
+        keypoints_truth: ground-truth skeleton, or None when the source has none.
+        T_world_base: 4x4 pose of the robot base, when the source knows it.
+        source: name of the observation source (``"sim:mujoco"``, ``"capture"``).
+    """
+
+    views: tuple[RGBDView, ...]
+    schema: KeypointSchema
+    support_z_m: float
+    keypoints_truth: Keypoints3D | None = None
+    T_world_base: Float | None = None
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "views", tuple(self.views))
+        if not math.isfinite(self.support_z_m):
+            raise InputError(f"Observation.support_z_m: must be finite, got {self.support_z_m}")
+        if self.T_world_base is not None:
+            _pose(self, "T_world_base", self.T_world_base)
+
+
+@dataclass(frozen=True)
+class TaskScores:
+    """Per-point task scores T_i of a task model (Section III-C) and how they were obtained.
+
+    Attributes:
+        values: (N,) float64 in [0, 1], one per cloud point: the likelihood that the point is a
+            fingertip location of a grasp fit for the task (the seed weights, and P3's input).
+        model: the model that scored, e.g. ``"screwdriver/tool_use"``.
+        frames: how each keypoint frame was built, ``"<link>:<keypoint>" -> "keypoints"`` (from
+            a third keypoint) or ``"cloud_eigenvectors"`` (the paper's fallback).
+        notes: fallbacks and skipped links, in words (recorded in result.json).
+    """
+
+    values: Float
+    model: str
+    frames: Mapping[str, str] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        v = _array(self, "values", np.float64, (None,), self.values)
+        if len(v) and (v.min() < 0.0 or v.max() > 1.0):
+            raise InputError(
+                f"TaskScores.values: must lie in [0, 1], got [{v.min():.3g}, {v.max():.3g}]"
+            )
+        object.__setattr__(self, "notes", tuple(self.notes))
 
 
 # --------------------------------------------------------------------------------------------
@@ -510,8 +638,11 @@ __all__: Sequence[str] = (
     "Generation",
     "Grasp",
     "GripperSpec",
+    "KeypointSchema",
     "Keypoints3D",
     "ObjectModel",
+    "Observation",
+    "TaskScores",
     "RGBDView",
     "SceneLayout",
     "SceneSpec",

@@ -45,6 +45,8 @@ class ContactAngle:
             pads on wood or plastic; the paper gives no value).
     """
 
+    paper_symbol = "P1"
+
     def __init__(self, *, cone_angle_deg: float = 70.0) -> None:
         if not 0 < cone_angle_deg < 180:
             raise ConfigError(
@@ -69,6 +71,8 @@ class SurfaceQuality:
             contacts at or above it score 0. A cloud without uncertainty (TSDF, c = 0) gives
             the factor 1 either way.
     """
+
+    paper_symbol = "P2"
 
     def __init__(self, *, c_max_m2: float | None = None) -> None:
         if c_max_m2 is not None and c_max_m2 <= 0:

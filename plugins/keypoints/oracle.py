@@ -1,18 +1,18 @@
-"""Ground-truth keypoints from the simulator: the oracle detector.
+"""Ground-truth keypoints from the simulator: the oracle.
 
-Stands in for detection where the experiment is about grasping, not perception; the stacked
-hourglass detector replaces it through the same hook.
+Stands in for detection where the experiment is about grasping, not perception. It is a
+:class:`~taskgrasp_core.protocols.GroundTruthKeypoints` provider, the one named route by which
+the observation's ground truth reaches planning; a detector (the stacked hourglass) gets the
+views and the class's keypoint schema only.
 """
 
 from __future__ import annotations
-
-from collections.abc import Sequence
 
 import numpy as np
 
 from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.hookspecs import hookimpl
-from taskgrasp_core.types import Keypoints3D, ObjectModel, RGBDView
+from taskgrasp_core.types import Keypoints3D, KeypointSchema
 
 
 class OracleKeypoints:
@@ -30,14 +30,12 @@ class OracleKeypoints:
         self.noise_std_m = noise_std_m
         self._rng = np.random.default_rng(seed)
 
-    def detect(
-        self, views: Sequence[RGBDView], obj: ObjectModel, truth: Keypoints3D | None
-    ) -> Keypoints3D:
-        """The ground truth, perturbed by ``noise_std_m``."""
-        if truth is None:
+    def from_truth(self, truth: Keypoints3D, schema: KeypointSchema) -> Keypoints3D:
+        """The ground truth of the schema's keypoints, perturbed by ``noise_std_m``."""
+        if truth.names != schema.names:
             raise InputError(
-                "keypoints: the oracle detector needs ground truth from a simulator; "
-                "choose a learned detector for recorded data"
+                f"keypoints: the ground truth has keypoints {list(truth.names)}, the class "
+                f"{schema.class_name} expects {list(schema.names)}"
             )
         noise = self._rng.normal(0.0, self.noise_std_m, truth.positions_world.shape)
         return Keypoints3D(

@@ -142,7 +142,7 @@ def test_cli_preflight_lists_valid_keys():
     [
         ("+object.yaw_range=3", r"object\.yaw_range: unknown key; valid keys: \[.*'yaw_range_deg'"),
         ("+foo=1", r"^foo: unknown key; valid keys: \[.*'cameras'"),
-        ("+task.model=x", r"task\.model: unknown key; valid keys: \['name'\]"),
+        ("+task.model=x", r"task\.model: unknown key; valid keys: \['also_judge', 'name'\]"),
     ],
 )
 def test_keys_appended_with_plus_are_checked(compose, override, message):
