@@ -1,12 +1,12 @@
 # The default trial: a screwdriver on the tray, handed over, seen by 4 cameras, fused with the
-# Open3D TSDF, oracle keypoints, baseline criteria (P1 + P2).
+# Open3D TSDF, oracle keypoints, the task model of the class and task (P1 + P2 + P3).
 # `gripper` and `sim` are not in this list on purpose: the console script adds
 # +gripper=panda and +sim=mujoco when the command line chooses none (see docs/config.md).
 defaults:
   - taskgrasp_schema
   - fusion: tsdf
   - keypoints: oracle
-  - constraints: baseline
+  - constraints: task_model
   - sampling: seeds
   - object: screwdriver
   - task: handover

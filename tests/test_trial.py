@@ -69,8 +69,15 @@ def test_smoke_trial_on_mujoco_writes_every_output(smoke_run):
     assert np.array(g["contact_normals_world"]).shape == (2, 3)
     s = result["score"]
     _keys(s, "P1", "P2", "P3", "total")
-    assert s["P3"] is None  # no task model in the baseline
-    assert s["total"] == pytest.approx(0.5 * s["P1"] + 0.5 * s["P2"])
+    # The default is the paper's method: P3 from the task model, weights 0.25/0.25/0.5.
+    assert 0.0 <= s["P3"] <= 1.0
+    assert s["total"] == pytest.approx(0.25 * s["P1"] + 0.25 * s["P2"] + 0.5 * s["P3"])
+    tm = result["task_model"]
+    assert tm["model"] == "screwdriver/handover" and tm["seeds"] == "task"
+    assert result["keypoints_source"] == "ground_truth"
+    assert set(result["keypoints_truth"]) == {"handle_start", "handle_end", "tip"}
+    assert result["keypoints"] == result["keypoints_truth"]  # the noiseless oracle
+    assert result["judgements"]["handover"]["suitable"] == result["task_suitable"]
     ex = result["execution"]
     _keys(ex, "stable", "final_height_m")
     assert isinstance(ex["stable"], bool)

@@ -26,11 +26,19 @@ def test_every_hook_is_documented():
 
 
 def test_every_hook_has_a_test():
-    """Each hook is named in a test, or its built-in implementation's module is tested."""
-    tests = "\n".join(p.read_text() for p in (REPO / "tests").rglob("test_*.py"))
+    """Each hook has a built-in implementation, and the hook's own name appears in a test.
+
+    Matching a module's name was too lenient: a new hook implemented in a tested module passed
+    without any test calling it.
+    """
+    tests = "\n".join(
+        p.read_text() for p in (REPO / "tests").rglob("test_*.py") if p.name != "test_meta.py"
+    )
     sources = [*(REPO / "plugins").rglob("*.py"), REPO / "taskgrasp_core" / "outputs.py"]
+    untested = []
     for h in HOOKS:
         owners = [p for p in sources if f"def {h}(" in p.read_text()]
         assert owners, f"no built-in plugin implements {h}"
-        tested = h in tests or any(p.stem in tests for p in owners)
-        assert tested, f"{h}: neither the hook nor its module {[p.stem for p in owners]} is tested"
+        if h not in tests:
+            untested.append(h)
+    assert not untested, f"hooks named in no test: {untested}"

@@ -1,0 +1,28 @@
+# @package _global_
+# The task-model columns of the paper's Table I in simulation: 5 classes x {handover model,
+# tool-use model} x 3 instances x 10 seeds = 300 trials, each grasp judged for both tasks (a
+# cup's tool use is pour, with its pour model). Brush and dustpan tool use use the
+# screwdriver's tool-use model, as in the paper (H2). Everything else is a bare taskgrasp's
+# default. Run with -m, on either engine, e.g.:
+#   taskgrasp -m +experiment=table1 hydra/launcher=joblib
+#   taskgrasp -m +experiment=table1 hydra/launcher=joblib +sim=pybullet
+#   taskgrasp-report multirun/
+defaults:
+  - override /constraints: task_model
+task:
+  also_judge: [handover, tool_use]
+constraints:
+  task_model:
+    model_map:
+      brush/tool_use: screwdriver/tool_use
+      dustpan/tool_use: screwdriver/tool_use
+output:
+  scene_png: false
+  cloud_ply: false
+hydra:
+  sweeper:
+    params:
+      object: brush,cup,dustpan,screwdriver,spoon
+      object.instance: canonical_0,canonical_1,canonical_2
+      seed: range(0,10)
+      task: handover,tool_use
