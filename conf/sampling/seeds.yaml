@@ -12,3 +12,5 @@ refine_angle_deg: 15.0
 refine_offset_m: 0.005
 seed_with_replacement: false
 finger_clearance_m: 0.004
+min_accepted: 5  # ours: fewer accepted candidates than this draw another round of seeds
+max_rounds: 3

@@ -56,6 +56,13 @@ class SeedSampler:
         seed_with_replacement: draw seeds with replacement (False: 45 distinct points).
         finger_clearance_m: gap between the open finger and its seed before closing; must
             exceed the gripper's collision margin.
+        min_accepted: ours, not the paper's: when fewer candidates than this pass the filters,
+            draw another ``n_seeds`` seeds (points not drawn before, with the same weights),
+            up to ``max_rounds`` rounds in all. Task models concentrate the seeds on one part;
+            where most of that part is out of the hand's reach (a screwdriver's shaft lying
+            a few millimetres above the tray) one round leaves one or two candidates. 0 keeps
+            the paper's single round.
+        max_rounds: the most rounds of seeds (>= 1).
     """
 
     def __init__(
@@ -68,11 +75,19 @@ class SeedSampler:
         refine_offset_m: float = 0.005,
         seed_with_replacement: bool = False,
         finger_clearance_m: float = 0.004,
+        min_accepted: int = 5,
+        max_rounds: int = 3,
     ) -> None:
         if n_seeds < 1:
             raise ConfigError(f"sampling.n_seeds: expected >= 1, got {n_seeds}")
         if refine_iterations < 0:
             raise ConfigError(f"sampling.refine_iterations: expected >= 0, got {refine_iterations}")
+        if min_accepted < 0:
+            raise ConfigError(f"sampling.min_accepted: expected >= 0, got {min_accepted}")
+        if max_rounds < 1:
+            raise ConfigError(f"sampling.max_rounds: expected >= 1, got {max_rounds}")
+        self.min_accepted = min_accepted
+        self.max_rounds = max_rounds
         self.n_seeds = n_seeds
         self.rotations_rad = tuple(math.radians(a) for a in rotations_deg)
         self.refine_iterations = refine_iterations
@@ -82,10 +97,15 @@ class SeedSampler:
         self.finger_clearance_m = finger_clearance_m
 
     def draw_seeds(
-        self, cloud: SurfaceCloud, seed_weights: Float | None, rng: np.random.Generator
+        self,
+        cloud: SurfaceCloud,
+        seed_weights: Float | None,
+        rng: np.random.Generator,
+        exclude: NDArray[np.int64] | None = None,
     ) -> NDArray[np.int64]:
         """Indices of seed points drawn with probability proportional to ``seed_weights``
-        (T_i); uniform when None or all zero."""
+        (T_i); uniform when None or all zero. Points in ``exclude`` are not drawn while
+        others remain."""
         n = len(cloud)
         if n == 0:
             raise InputError("sampling: the cloud is empty")
@@ -98,6 +118,11 @@ class SeedSampler:
                 )
             if w.sum() > 0:
                 p = w / w.sum()
+        if exclude is not None and len(exclude):
+            q = np.full(n, 1.0 / n) if p is None else p.copy()
+            q[exclude] = 0.0
+            if q.sum() > 0:
+                p = q / q.sum()
         replace = self.seed_with_replacement or self.n_seeds > n
         if p is not None and not replace:
             replace = np.count_nonzero(p) < self.n_seeds
@@ -114,8 +139,33 @@ class SeedSampler:
         rng: np.random.Generator,
     ) -> Generation:
         """Sample, close, filter and score candidates; refine the best."""
-        seeds = self.draw_seeds(cloud, seed_weights, rng)
         scored: list[ScoredGrasp] = []
+        closed = 0
+        drawn = np.zeros(0, dtype=np.int64)
+        for _ in range(self.max_rounds):
+            seeds = self.draw_seeds(cloud, seed_weights, rng, exclude=drawn)
+            drawn = np.concatenate([drawn, seeds])
+            closed += self._candidates(seeds, cloud, gripper, support_z_m, score, accept, scored)
+            if len(scored) >= self.min_accepted:
+                break
+        scored.sort(key=lambda c: c.total, reverse=True)
+        best = (
+            self.refine(scored[0], cloud, gripper, support_z_m, score, accept) if scored else None
+        )
+        return Generation(tuple(scored), best, len(drawn), closed)
+
+    def _candidates(
+        self,
+        seeds: NDArray[np.int64],
+        cloud: SurfaceCloud,
+        gripper: GripperModel,
+        support_z_m: float,
+        score: Callable[[Grasp], ScoredGrasp],
+        accept: Callable[[Grasp], bool],
+        scored: list[ScoredGrasp],
+    ) -> int:
+        """Close, filter and score the candidates of ``seeds`` into ``scored``; returns how
+        many closed."""
         closed = 0
         for s in seeds:
             for tilt in self.rotations_rad:
@@ -130,11 +180,7 @@ class SeedSampler:
                 g = replace(g, seed_index=int(s))
                 if accept(g):
                     scored.append(score(g))
-        scored.sort(key=lambda c: c.total, reverse=True)
-        best = (
-            self.refine(scored[0], cloud, gripper, support_z_m, score, accept) if scored else None
-        )
-        return Generation(tuple(scored), best, len(seeds), closed)
+        return closed
 
     def refine(
         self,
