@@ -1048,12 +1048,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.csv:
             _write_atomic(args.csv, _csv(records).encode())
         if args.chart:
-            n = len({t.grasp_key for t in result.trials if t.column is not None})
+            n = sum(mc.stable.n for models in classes.rows.values() for mc in models.values())
             errors = sum(len(ts) for ts in error_groups(result.trials).values())
             subtitle = (
                 f"{result.summary()}; {errors} ended in an error" if errors else result.summary()
             )
-            chart(classes, args.chart, f"Table I in simulation: {n} grasps", subtitle)
+            chart(
+                classes, args.chart, f"Table I in simulation: {n} grasps with an outcome", subtitle
+            )
     except OSError as exc:
         print(f"taskgrasp-report: cannot write {exc.filename}: {exc.strerror}", file=sys.stderr)
         return EXIT_USAGE
