@@ -3,8 +3,9 @@
 ``python -m taskgrasp_plugins.keypoints.hourglass.train --data DIR --run RUN_DIR`` (or the
 console script ``taskgrasp-train-keypoints``). It
 
-- splits the data by object instance: seeds with ``seed % val_every == 0`` are the fixed
-  validation split (every view of an instance falls on one side),
+- splits the data by object instance: seeds whose CRC-32 (of the decimal string) is a
+  multiple of ``val_every`` are the fixed validation split (every view of an instance falls
+  on one side; about one instance in ``val_every`` of every class),
 - augments each batch: random rotation, scale and shift of the crop (keypoints moved with it),
   brightness, contrast and per-channel colour gain (standing in for lighting randomisation),
   pixel noise,
@@ -27,6 +28,7 @@ import json
 import math
 import sys
 import time
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -249,7 +251,11 @@ def train(
         layout.append(slice(start, start + len(keypoints[c])))
         start += len(keypoints[c])
     n_channels = start
-    val_mask = data["seed"] % cfg["val_every"] == 0
+    # A hash of the seed, not the seed itself: datagen draws classes in turn, so a residue of
+    # the seed would pick the same few classes.
+    val_mask = np.array(
+        [zlib.crc32(str(int(s)).encode()) % cfg["val_every"] == 0 for s in data["seed"]]
+    )
     val_idx, train_idx = np.flatnonzero(val_mask), np.flatnonzero(~val_mask)
     net_kw = dict(
         n_channels=n_channels,
