@@ -6,7 +6,10 @@ import csv
 import json
 import os
 import re
+import shutil
 import stat
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -448,3 +451,43 @@ def test_empty_chart_bars_say_why(tmp_path):
     assert _empty_label(rows[("cup",)]["handover"]) == "no\ntrials"
     assert _empty_label(rows[("spoon",)]["baseline"]) == "none\nstable"
     assert _empty_label(rows[("brush",)]["baseline"]) == "not\njudged"
+
+
+HYDRA_APP = """
+import json, sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+
+
+@hydra.main(version_base="1.3", config_path=None, config_name=None)
+def app(cfg):
+    if cfg.seed == 1:
+        raise RuntimeError("worker killed")
+    out = Path(HydraConfig.get().runtime.output_dir)
+    (out / "result.json").write_text(Path(cfg.template).read_text())
+
+
+app()
+"""
+
+
+def test_a_real_hydra_sweep_names_its_crashed_and_unstarted_jobs(tmp_path):
+    """Against the files Hydra itself writes (multirun.yaml, .hydra/overrides.yaml)."""
+    (tmp_path / "app.py").write_text(HYDRA_APP)
+    (tmp_path / "template.json").write_text(json.dumps(_result()))
+    sweep = tmp_path / "sweep"
+    args = ["-m", "+seed=0,1,2", f"+template={tmp_path / 'template.json'}",
+            f"hydra.sweep.dir={sweep}"]  # fmt: skip
+    subprocess.run([sys.executable, str(tmp_path / "app.py"), *args], cwd=tmp_path,
+                   capture_output=True, timeout=120, check=False)  # fmt: skip
+    assert (sweep / "multirun.yaml").is_file() and (sweep / "0" / "result.json").is_file()
+    shutil.rmtree(sweep / "2")  # as if the sweep had been killed before job 2 started
+    result = scan([sweep])
+    assert result.summary() == "1 of 3 trials have results (0 damaged, 2 missing)"
+    reasons = sorted(p.reason for p in result.missing)
+    assert reasons[0].startswith("job 2 of the sweep has no folder (never started)")
+    assert reasons[0].endswith("overrides: +seed=2")
+    assert reasons[1].startswith("job folder has no result.json")
+    assert reasons[1].endswith("overrides: +seed=1")
