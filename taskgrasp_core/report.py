@@ -702,8 +702,8 @@ class Row:
     errors: int = 0
     wall_s: list[float] = field(default_factory=list)
 
-    def add(self, trial: Trial, task: str) -> None:
-        """Count one trial, judged for ``task``."""
+    def add(self, trial: Trial, task: str, judgements: Mapping[str, bool]) -> None:
+        """Count one grasp (its first trial and every verdict), judged for ``task``."""
         self.trials += 1
         self.wall_s.append(trial.wall_s)
         if trial.status == "error":
@@ -715,9 +715,9 @@ class Row:
         self.failed += int(trial.failed)
         if trial.stable:
             self.stable += 1
-            if task in trial.judgements:
+            if task in judgements:
                 self.judged += 1
-                self.suitable += int(trial.judgements[task])
+                self.suitable += int(judgements[task])
 
     @property
     def stability(self) -> Proportion:
@@ -730,19 +730,21 @@ class Row:
         return Proportion(self.suitable, self.judged)
 
 
-def group_rows(trials: Iterable[Trial], by: Sequence[str]) -> list[Row]:
-    """Rows grouped by the ``by`` keys of :data:`GROUP_KEYS`.
+def group_rows(trials: Iterable[Trial], by: Sequence[str]) -> tuple[list[Row], list[str]]:
+    """Rows grouped by the ``by`` keys of :data:`GROUP_KEYS`, and notes on merged trials.
 
-    With ``task`` among the keys, a trial judged for several tasks counts once under each;
-    otherwise once, judged for its own task.
+    Trials of the same grasp count once, as in Table I. With ``task`` among the keys, a grasp
+    judged for several tasks counts once under each; otherwise once, judged for its own task.
     """
+    notes: list[str] = []
     rows: dict[tuple[str, ...], Row] = {}
-    for t in trials:
-        tasks = (sorted(t.judgements) or [t.task]) if "task" in by else [t.task]
+    for g in _merge_grasps(trials, notes):
+        t = g.first
+        tasks = (sorted(g.judgements) or [t.task]) if "task" in by else [t.task]
         for task in tasks:
             key = tuple(GROUP_KEYS[k](t, task) for k in by)
-            rows.setdefault(key, Row(key)).add(t, task)
-    return [rows[k] for k in sorted(rows)]
+            rows.setdefault(key, Row(key)).add(t, task, g.judgements)
+    return [rows[k] for k in sorted(rows)], notes
 
 
 def rows_markdown(rows: Sequence[Row], by: Sequence[str]) -> str:
@@ -1026,10 +1028,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     classes = table_one(result.trials, paper=args.paper)
     instances = table_one(result.trials, by_instance=True, paper=args.paper)
     if by:
-        rows = group_rows(result.trials, by)
+        rows, notes = group_rows(result.trials, by)
         records = rows_records(rows, by)
         body = f"## Trials by {', '.join(by)}\n\n{rows_markdown(rows, by)}"
-        notes: list[str] = []
     else:
         records = table_one_records(classes, "class")
         body = f"## Table I (per class)\n\n{table_one_markdown(classes)}"

@@ -312,21 +312,29 @@ def test_scan_without_multirun_yaml_trusts_the_folders(tmp_path):
 # --- Grouped table (--by) ----------------------------------------------------------------------
 
 
-def test_group_rows_counts_each_judged_task_when_grouping_by_task(tmp_path):
+def test_group_rows_counts_each_grasp_once_per_judged_task(tmp_path):
     results = [
         _result("cup", judgements={"handover": True, "pour": False}),
         _result("cup", seed=1, stable=False, judgements={"handover": None}),
         _result("cup", seed=2, status="error"),
+        # The old baseline sweep: the same grasp once per task, each judged for its own.
+        _result("spoon", task="handover", suitable=True),
+        _result("spoon", task="tool_use", suitable=False),
     ]
     trials = [read_trial(p) for p in _write(tmp_path, results)]
-    by_task = {r.key: r for r in group_rows(trials, ["object", "task"])}
-    assert set(by_task) == {("cup", "handover"), ("cup", "pour")}
+    rows, notes = group_rows(trials, ["object", "task"])
+    by_task = {r.key: r for r in rows}
+    assert set(by_task) == {("cup", "handover"), ("cup", "pour"), ("spoon", "handover"),
+                            ("spoon", "tool_use")}  # fmt: skip
     hand = by_task[("cup", "handover")]
     assert (hand.trials, hand.stable, hand.judged, hand.suitable) == (3, 1, 1, 1)
     assert (hand.stability.k, hand.stability.n) == (1, 2)  # the error is not a grasp outcome
     assert by_task[("cup", "pour")].suitable == 0
-    (only,) = group_rows(trials, ["object"])
-    assert (only.trials, only.errors) == (3, 1)
+    spoon = by_task[("spoon", "handover")], by_task[("spoon", "tool_use")]
+    assert [(r.trials, r.suitable) for r in spoon] == [(1, 1), (1, 0)]
+    assert any("1 trials repeat" in n for n in notes)
+    only = {r.key: r for r in group_rows(trials, ["object"])[0]}
+    assert (only[("cup",)].trials, only[("cup",)].errors, only[("spoon",)].trials) == (3, 1, 1)
 
 
 # --- The console script ------------------------------------------------------------------------
@@ -356,7 +364,7 @@ def test_cli_writes_markdown_csv_and_chart(tmp_path, capsys):
 
 
 def test_cli_exit_codes_and_damaged_file_does_not_stop_the_report(tmp_path, capsys):
-    _write(tmp_path, [_result("cup", suitable=True), _result("cup", stable=False)])
+    _write(tmp_path, [_result("cup", suitable=True), _result("cup", seed=1, stable=False)])
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk" / "result.json").write_text('{"status": "ok", "timings_s": null}')
     assert main([str(tmp_path), "--by", "object,task"]) == EXIT_INCOMPLETE
