@@ -68,6 +68,9 @@ Float = NDArray[np.float64]
 MODEL_FORMAT = "taskgrasp-task-model"
 MODEL_VERSION = 1
 MODELS_DIR = Path(__file__).with_name("models")
+# A direction is fully supported where the good density reaches that of the exemplar's good
+# points at this quantile (their least typical 5 %).
+SUPPORT_QUANTILE = 0.05
 TWO_PI = 2.0 * math.pi
 
 
@@ -219,6 +222,7 @@ class KeypointMixture:
     n_points: int
     background: SphericalMixture | None = None
     prior_good: float = 1.0
+    support_log_density: float = -math.inf
 
     @property
     def key(self) -> str:
@@ -226,22 +230,25 @@ class KeypointMixture:
         return f"{self.reference}->{self.other}"
 
     def log_score(self, theta: Float, phi: Float) -> Float:
-        """log of the keypoint's factor of T_i for directions (θ, φ).
+        """log of the keypoint's factor of T_i for directions (θ, φ), at most 0.
 
-        Without a background: log p_g(θ, φ), the paper's density of good directions. With one
-        (ours, the default): the density weighted by the posterior probability that the
-        direction is a good one, log p_g + log P(good | θ, φ) with
-        P(good | θ, φ) = π p_g / (π p_g + (1 − π) p_b). The posterior alone is arbitrary
-        where neither mixture has data (a brush's wide block seen with a screwdriver's model);
-        the density alone lets a part next to the good one leak in (a dustpan's pan beside its
-        handle); their product keeps what each gets right.
+        The factor is the *support* of the direction, min(1, p_g / p_s): 1 wherever the
+        density of good directions p_g reaches ``support_log_density`` (the density of the 5th
+        percentile of the exemplar's own good points), falling off with p_g outside. With a
+        background mixture (ours, the default) it is multiplied by the posterior probability of
+        a good direction, P(good | θ, φ) = π p_g / (π p_g + (1 − π) p_b). The posterior alone
+        is arbitrary where neither mixture has data (a brush's wide block under a
+        screwdriver's model), the density alone lets a part beside the good one leak in (a
+        dustpan's pan by its handle), and the raw density is a narrow peak that leaves most of
+        a good part near 0; the product is near 1 over the good part and near 0 elsewhere.
         """
         lg = self.mixture.log_density(theta, phi)
+        support = np.minimum(0.0, lg - self.support_log_density)
         if self.background is None:
-            return lg
+            return support
         lb = self.background.log_density(theta, phi)
         a = lg + math.log(self.prior_good)
-        return lg + a - np.logaddexp(a, lb + math.log1p(-self.prior_good))
+        return support + a - np.logaddexp(a, lb + math.log1p(-self.prior_good))
 
 
 @dataclass(frozen=True)
@@ -336,11 +343,20 @@ def fit_task_model(
                 "min_std_rad": min_std_rad,
                 "seed": seed,
             }
-            mix = fit_mixture(*frame.spherical(pts), **opts)
+            theta, phi = frame.spherical(pts)
+            mix = fit_mixture(theta, phi, **opts)
             bg = fit_mixture(*frame.spherical(bad), **opts) if use_bg else None
+            support = float(np.quantile(mix.log_density(theta, phi), SUPPORT_QUANTILE))
             mixtures.append(
                 KeypointMixture(
-                    names[ref], names[other], kind, mix, len(pts), bg, prior if use_bg else 1.0
+                    names[ref],
+                    names[other],
+                    kind,
+                    mix,
+                    len(pts),
+                    bg,
+                    prior if use_bg else 1.0,
+                    support,
                 )
             )
             if progress is not None:
@@ -473,6 +489,7 @@ def model_to_json(model: TaskModelData) -> dict[str, Any]:
                 **km.mixture.to_json(),
                 "background": None if km.background is None else km.background.to_json(),
                 "prior_good": km.prior_good,
+                "support_log_density": km.support_log_density,
             }
             for km in model.mixtures
         ],
@@ -562,7 +579,10 @@ def model_from_json(doc: Any, where: str) -> TaskModelData:
         if not 0.0 < prior <= 1.0 or (bg is not None and prior >= 1.0):
             raise ConfigError(f"{w}: prior_good must lie in (0, 1) with a background, got {prior}")
         n = int(m.get("n_points", 0))
-        mixtures.append(KeypointMixture(ref, other, frame, mix, n, bg, prior))
+        support = float(_field(m, "support_log_density", (int, float), w))
+        if not math.isfinite(support):
+            raise ConfigError(f"{w}: support_log_density must be finite, got {support}")
+        mixtures.append(KeypointMixture(ref, other, frame, mix, n, bg, prior, support))
     if not mixtures:
         raise ConfigError(f"{where}: the model has no mixtures")
     return TaskModelData(

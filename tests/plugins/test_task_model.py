@@ -194,14 +194,15 @@ def test_missing_keypoint_falls_back_and_is_recorded(cup_model):
 
 
 def test_background_weights_the_density_by_a_posterior(cup_model):
-    """log score = log p_good + log P(good | direction), the posterior at most 1."""
+    """log score = min(0, log p_good - log p_support) + log P(good | direction) <= 0."""
     _, model = cup_model
     km = next(m for m in model.mixtures if m.background is not None)
     rng = np.random.default_rng(7)
     t, p = rng.uniform(-3, 3, 200), rng.uniform(0, 3, 200)
     lg = km.mixture.log_density(t, p)
     lb = km.background.log_density(t, p)
-    post = km.log_score(t, p) - lg
+    support = np.minimum(0.0, lg - km.support_log_density)
+    post = km.log_score(t, p) - support
     assert np.all(post <= 1e-12)
     pi = km.prior_good
     expected = np.log(pi * np.exp(lg) / (pi * np.exp(lg) + (1 - pi) * np.exp(lb)))
