@@ -19,6 +19,8 @@ Spec keys (paths are relative to the spec file; ``pybullet_data://`` resolves to
     com: [x, y, z]                  # explicit centre of mass (mesh frame, mesh units)
     friction: 0.5
     collision: decompose            # decompose (V-HACD) | hull | pieces (one hull per group)
+                                    # | slices (cut along the principal axis; slices.py)
+    slices: 10                      # pieces along the axis for collision: slices
     collision_mesh: mesh.obj        # optional; default: the render mesh
     vhacd: {resolution: 200000, concavity: 0.0001, depth: 20, max_vertices_per_hull: 32,
             min_volume_per_hull: 0.00001, timeout_s: 120}
@@ -60,9 +62,9 @@ REQUIRED = ("class", "mesh", "keypoints", "parts")
 OPTIONAL = (
     "name", "units", "up_axis", "scale", "pose_offset", "off_surface_keypoints", "mass_kg",
     "density_kg_m3", "part_density_kg_m3", "part_mass_kg", "com", "friction", "collision",
-    "collision_mesh", "vhacd", "cache_dir",
+    "collision_mesh", "vhacd", "slices", "cache_dir",
 )  # fmt: skip
-COLLISION_MODES = ("decompose", "hull", "pieces")
+COLLISION_MODES = ("decompose", "hull", "pieces", "slices")
 UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
 # Keypoints that a class documents as lying off the material (docs/objects.md, "Keypoints").
@@ -138,6 +140,7 @@ class MeshSpec:
     com: Float | None
     friction: float
     vhacd: mesh_cache.VhacdParams
+    slices: int
     cache_dir: str | None
 
 
@@ -216,6 +219,9 @@ def load_spec(path: str | os.PathLike[str]) -> MeshSpec:
             vparams[k] = v
         else:
             vparams[k] = regions.number(err, v, f"vhacd.{k}")
+    n_slices = raw.get("slices", 10)
+    if isinstance(n_slices, bool) or not isinstance(n_slices, int) or not 1 <= n_slices <= 200:
+        raise err(f"slices: expected an integer in [1, 200], got {n_slices!r}")
     cache_dir = raw.get("cache_dir")
     if cache_dir is not None and (not isinstance(cache_dir, str) or not cache_dir):
         raise err(f"cache_dir: expected a folder path or 'off', got {cache_dir!r}")
@@ -250,6 +256,7 @@ def load_spec(path: str | os.PathLike[str]) -> MeshSpec:
         com=None if com is None else regions.vec(err, com, "com"),
         friction=regions.number(err, raw.get("friction", 0.5), "friction"),
         vhacd=mesh_cache.VhacdParams(**vparams),
+        slices=n_slices,
         cache_dir=cache_dir,
     )
 
@@ -333,6 +340,19 @@ class _Files:
 
             key = mesh_cache.cache_key("vhacd", self.digest(path), cfg.vhacd.key())
             h = mesh_cache.cached(self.folder, key, compute)
+            return np.split(h["points"], np.cumsum(h["sizes"])[:-1])
+        if cfg.collision == "slices":
+
+            def compute_slices() -> dict[str, NDArray[Any]]:
+                from taskgrasp_plugins.objects.slices import slice_hulls
+
+                a = self.repaired(path)
+                hulls = slice_hulls(a["vertices"], a["faces"], cfg.slices, what)
+                sizes = np.asarray([len(h) for h in hulls])
+                return {"points": np.concatenate(hulls), "sizes": sizes}
+
+            key = mesh_cache.cache_key("slices", self.digest(path), cfg.slices)
+            h = mesh_cache.cached(self.folder, key, compute_slices)
             return np.split(h["points"], np.cumsum(h["sizes"])[:-1])
         raw = self.raw(path)
         if cfg.collision == "hull":
