@@ -926,10 +926,15 @@ def _write_atomic(path: Path, data: bytes) -> None:
             f.write(data)
         return
     path.parent.mkdir(parents=True, exist_ok=True)
+    # mkstemp makes the file 0600; give it the mode a plain open() would (or the old file's).
+    umask = os.umask(0)
+    os.umask(umask)
+    mode = path.stat().st_mode & 0o7777 if path.exists() else 0o666 & ~umask
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

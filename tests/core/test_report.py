@@ -414,6 +414,12 @@ def test_outputs_replace_regular_files_only(tmp_path):
     _write_atomic(tmp_path / "sub" / "t.csv", b"a,b\n")
     assert (tmp_path / "sub" / "t.csv").read_text() == "a,b\n"
     assert [p.name for p in (tmp_path / "sub").iterdir()] == ["t.csv"]  # no temporary left
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE((tmp_path / "sub" / "t.csv").stat().st_mode) == 0o666 & ~umask
+    target.chmod(0o640)
+    _write_atomic(target, b"again")
+    assert stat.S_IMODE(target.stat().st_mode) == 0o640
 
 
 def test_every_option_and_exit_code_is_documented():
