@@ -375,6 +375,17 @@ def test_cli_exit_codes_and_damaged_file_does_not_stop_the_report(tmp_path, caps
     (tmp_path / "junk" / "result.json").unlink()
     assert main([str(tmp_path), "--by", "instance"]) == EXIT_OK
     assert "| canonical_0 | 2 |" in capsys.readouterr().out
+    grouped = tmp_path / "by.csv"
+    assert main([str(tmp_path), "--by", "object", "--csv", str(grouped)]) == EXIT_OK
+    (row,) = csv.DictReader(grouped.open())
+    assert (row["object"], row["trials"], row["stable"], row["stable_percent"]) == (
+        "cup",
+        "2",
+        "1",
+        "50.0",
+    )
+    assert float(row["stable_ci95_low"]) == pytest.approx(9.45, abs=0.01)
+    capsys.readouterr()
     assert main([str(tmp_path), "--by", "colour"]) == EXIT_USAGE
     assert "unknown key(s) ['colour']" in capsys.readouterr().err
     assert main([str(tmp_path / "nowhere")]) == EXIT_USAGE
