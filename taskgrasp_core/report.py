@@ -829,6 +829,18 @@ def chart(table: TableOne, path: Path, title: str, subtitle: str = "") -> None:
                 mc = table.rows[key][model]
                 prop = mc.get(measure)
                 x = i + (j - 1) * width
+                paper = None if mc.paper is None else mc.paper[MEASURES.index(measure)]
+                if paper is not None:  # drawn over an empty bar too: what the paper found there
+                    ax.plot(
+                        x,
+                        paper,
+                        marker="D",
+                        markersize=6,
+                        color="black",
+                        zorder=3,
+                        markerfacecolor="yellow",
+                        linestyle="none",
+                    )
                 if prop.n == 0:
                     ax.text(
                         x,
@@ -852,7 +864,6 @@ def chart(table: TableOne, path: Path, title: str, subtitle: str = "") -> None:
                     capsize=3,
                     error_kw={"elinewidth": 1.0, "ecolor": "black"},
                 )
-                paper = None if mc.paper is None else mc.paper[MEASURES.index(measure)]
                 label_y = hi + 1.5
                 if paper is not None and paper > hi - 6:
                     label_y = max(label_y, paper + 4.0)  # above the diamond, not under it
@@ -860,16 +871,6 @@ def chart(table: TableOne, path: Path, title: str, subtitle: str = "") -> None:
                 if measure == "stable" and mc.errors:
                     label += f"\n+{mc.errors} err"
                 ax.text(x, label_y, label, ha="center", va="bottom", fontsize=7)
-                if paper is not None:
-                    ax.plot(
-                        x,
-                        paper,
-                        marker="D",
-                        markersize=6,
-                        color="black",
-                        markerfacecolor="yellow",
-                        linestyle="none",
-                    )
         ax.set_xlim(-0.5, len(keys) - 0.5)
         ax.set_ylim(0, 114)
         ax.set_yticks(range(0, 101, 25))
