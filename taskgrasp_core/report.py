@@ -32,11 +32,12 @@ from typing import Any
 from taskgrasp_core.errors import InputError
 
 # Exit codes (docs/report.md).
-EXIT_OK = 0  # every result found was read, and no job of a sweep lacks its result
-EXIT_INCOMPLETE = (
-    1  # some result.json is damaged or missing (or none was found); the rest is reported
-)
-EXIT_USAGE = 2  # bad arguments: unknown --by key, a path that does not exist, an unwritable output
+# 0: every result found was read, and no job of a sweep lacks its result.
+# 1: some result.json is damaged or missing (or none was found); the rest is reported.
+# 2: bad arguments: an unknown --by key, a path that does not exist, an unwritable output.
+EXIT_OK = 0
+EXIT_INCOMPLETE = 1
+EXIT_USAGE = 2
 
 STDERR_PROBLEMS = 20  # problems listed on stderr; the Markdown and --json list all
 Z_95 = 1.959963984540054  # standard normal quantile for a two-sided 95 % interval
@@ -101,7 +102,7 @@ def wilson_interval(k: int, n: int, z: float = Z_95) -> tuple[float, float]:
     [0.49, 0.943]
     """
     if n <= 0 or not 0 <= k <= n:
-        raise ValueError(f"wilson_interval: need 0 <= k <= n and n > 0; got k={k}, n={n}")
+        raise InputError(f"wilson_interval: need 0 <= k <= n and n > 0; got k={k}, n={n}")
     z2 = z * z
     centre = (k + z2 / 2.0) / (n + z2)
     half = z / (n + z2) * math.sqrt(k * (n - k) / n + z2 / 4.0)

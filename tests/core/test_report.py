@@ -16,6 +16,7 @@ from typing import Any
 import pytest
 import yaml
 
+from taskgrasp_core.errors import InputError
 from taskgrasp_core.report import (
     EXIT_INCOMPLETE,
     EXIT_OK,
@@ -123,7 +124,7 @@ def test_wilson_matches_hand_computed_values():
         for k in range(n + 1)
     )
     for k, n in [(-1, 10), (11, 10), (0, 0)]:
-        with pytest.raises(ValueError, match="0 <= k <= n"):
+        with pytest.raises(InputError, match="0 <= k <= n"):
             wilson_interval(k, n)
 
 
