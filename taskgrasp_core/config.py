@@ -353,6 +353,11 @@ def unpack(cfg: DictConfig) -> TrialSettings:
             "constraints.task_model is null; set one or use seeds=uniform"
         )
     model = cfg.constraints.get("model")
+    if model is not None and task_model is None:
+        raise ConfigError(
+            f"constraints.model: {model!r} names a task model, but constraints.task_model is "
+            "null; set a task model provider"
+        )
     return TrialSettings(
         seed=int(cfg.seed),
         object=obj,

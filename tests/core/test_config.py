@@ -161,3 +161,27 @@ def test_filters_as_list_or_mapping(compose):
         ConfigError, match=r"sampling\.filters\.table_clearance: expected a mapping"
     ):
         unpack(compose("sampling.filters.table_clearance=3"))
+
+
+def test_task_model_settings_are_checked(compose):
+    from taskgrasp_core.config import unpack
+
+    s = unpack(compose())
+    assert s.seeds == "task" and s.task_model is not None and s.task_model.name == "spherical_gmm"
+    assert unpack(compose("constraints=baseline")).seeds == "uniform"
+    with pytest.raises(
+        ConfigError, match=r"constraints\.seeds: expected one of \['task', 'uniform'\]"
+    ):
+        unpack(compose("constraints.seeds=random"))
+    with pytest.raises(ConfigError, match=r"constraints\.seeds: 'task' draws seeds from a task"):
+        unpack(compose("constraints.task_model=null"))
+    with pytest.raises(ConfigError, match=r"constraints\.model: 'cup/pour' names a task model"):
+        unpack(
+            compose(
+                "constraints=baseline", "constraints.task_model=null", "constraints.model=cup/pour"
+            )
+        )
+    assert unpack(compose("task.also_judge=[handover,tool_use]")).also_judge == (
+        "handover",
+        "tool_use",
+    )

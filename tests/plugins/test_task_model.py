@@ -323,3 +323,40 @@ def test_p3_is_the_geometric_mean_of_the_contacts_task_scores():
     assert crit(g3, ctx) == 0.0  # one contact on a forbidden point
     no_model = ScoringContext(_cloud(pts), panda_spec(), 0.0, "handover", "x")
     assert crit(g, no_model) is None
+
+
+# --- commands -------------------------------------------------------------------------------
+
+
+def test_exemplar_and_fit_commands_from_a_recorded_cloud(tmp_path, capsys):
+    """A user's own class: a PLY cloud, a list of good point indices and a skeleton."""
+    import open3d as o3d
+    import yaml
+
+    from taskgrasp_plugins.constraints.fit_cli import exemplar_main, fit_main
+
+    obj = make_screwdriver(instance="canonical_1")
+    pts, _ = sample_surface(obj, 0.003, np.random.default_rng(11))
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    o3d.io.write_point_cloud(str(tmp_path / "scan.ply"), pcd)
+    good = np.flatnonzero(np.array(part_labels(obj, pts)) == "handle")
+    np.savetxt(tmp_path / "good.txt", good, fmt="%d")
+    skel = {
+        "keypoints": {n: obj.keypoint(n).tolist() for n in obj.keypoint_names},
+        "links": [["handle_start", "handle_end"], ["handle_end", "tip"]],
+    }
+    (tmp_path / "skel.yaml").write_text(yaml.safe_dump(skel))
+    args = ["--cloud", str(tmp_path / "scan.ply"), "--good", str(tmp_path / "good.txt")]
+    args += ["--keypoints", str(tmp_path / "skel.yaml"), "--class", "driver", "--task", "use"]
+    assert exemplar_main([*args, "-o", str(tmp_path / "driver__use.yaml")]) == 0
+    assert fit_main([str(tmp_path / "driver__use.yaml"), "-o", str(tmp_path / "models")]) == 0
+    out = capsys.readouterr().out
+    assert "handle_start (link to handle_end)" in out  # a progress line per keypoint mixture
+    model = tm.load_model(tmp_path / "models" / "driver__use.json")
+    assert model.name == "driver/use" and len(model.mixtures) == 2
+    provider = tm.SphericalGmmTaskModels(models_dir=str(tmp_path / "models"))
+    ts = provider.point_scores(_cloud(pts), _skeleton(obj), "driver", "use")
+    assert (ts.values / ts.values.sum())[good].sum() > 0.95
+    assert exemplar_main(["--cloud", str(tmp_path / "scan.ply"), "-o", "x.yaml"]) == 2
+    assert "--cloud needs --good, --keypoints, --class, --task" in capsys.readouterr().err
+    assert fit_main([str(tmp_path / "missing.yaml")]) == 2
