@@ -44,7 +44,7 @@ class CameraRig:
 
     @property
     def intrinsics(self) -> CameraIntrinsics:
-        """Intrinsics shared by all cameras of the rig (eq. 7 focal length)."""
+        """Intrinsics shared by all cameras of the rig (eq. 8 focal length)."""
         return CameraIntrinsics.from_hfov(
             self.width_px, self.height_px, math.radians(self.hfov_deg)
         )

@@ -1,4 +1,4 @@
-"""RealSense D415-like depth noise model (paper, Section IV-A, eqs. 6-8).
+"""RealSense D415-like depth noise model (paper, Section IV-A, eqs. 7-9).
 
 Both simulator backends render ideal depth and pass it through :func:`apply_depth_noise`, so the
 two engines see the same sensor; fusion plugins use :func:`depth_variance_m2` for sigma^2_sens.
@@ -28,11 +28,11 @@ class DepthNoiseModel:
     """Parameters of the depth noise model.
 
     Attributes:
-        x_res_px: horizontal resolution used in eq. 7 (1280 for the D415).
-        hfov_deg: horizontal field of view used in eq. 7 (65 for the D415).
-        subpixel: the 0.08 subpixel disparity accuracy of eq. 6.
-        baseline_mm: the 55 mm stereo baseline of eq. 6.
-        max_incidence_deg: pixels seen at a steeper angle than this return no depth; eq. 8
+        x_res_px: horizontal resolution used in eq. 8 (1280 for the D415).
+        hfov_deg: horizontal field of view used in eq. 8 (65 for the D415).
+        subpixel: the 0.08 subpixel disparity accuracy of eq. 7.
+        baseline_mm: the 55 mm stereo baseline of eq. 7.
+        max_incidence_deg: pixels seen at a steeper angle than this return no depth; eq. 9
             diverges at 90 degrees.
         combine: how the two errors form sigma^2_sens (see module docstring).
         enabled: False renders ideal depth (variance still reported).
@@ -55,20 +55,20 @@ class DepthNoiseModel:
 
     @property
     def focal_px(self) -> float:
-        """eq. 7: f = 0.5 X_res / tan(HFOV / 2)."""
+        """eq. 8: f = 0.5 X_res / tan(HFOV / 2)."""
         return 0.5 * self.x_res_px / math.tan(math.radians(self.hfov_deg) / 2.0)
 
 
 def depth_rms_error_mm(depth_mm: Float, model: DepthNoiseModel) -> Float:
-    """eq. 6: E_drms = 0.08 d^2 / (55 f), d in mm, result in mm."""
+    """eq. 7: E_drms = 0.08 d^2 / (55 f), d in mm, result in mm."""
     d = np.asarray(depth_mm, dtype=np.float64)
-    return model.subpixel * d**2 / (model.baseline_mm * model.focal_px)  # eq. 6
+    return model.subpixel * d**2 / (model.baseline_mm * model.focal_px)  # eq. 7
 
 
 def incidence_error_mm(theta_rad: Float) -> Float:
-    """eq. 8: E_theta = theta / (pi/2 - theta)^2, theta in [0, pi/2), result in mm."""
+    """eq. 9: E_theta = theta / (pi/2 - theta)^2, theta in [0, pi/2), result in mm."""
     t = np.asarray(theta_rad, dtype=np.float64)
-    return t / (np.pi / 2.0 - t) ** 2  # eq. 8
+    return t / (np.pi / 2.0 - t) ** 2  # eq. 9
 
 
 def depth_variance_m2(depth_m: Float, theta_rad: Float, model: DepthNoiseModel) -> Float:

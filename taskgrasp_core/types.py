@@ -83,11 +83,11 @@ class CameraIntrinsics:
 
     @classmethod
     def from_hfov(cls, width_px: int, height_px: int, hfov_rad: float) -> CameraIntrinsics:
-        """Square pixels, principal point at the image centre, focal length of eq. 7.
+        """Square pixels, principal point at the image centre, focal length of eq. 8.
 
-        ``f = 0.5 * X_res / tan(HFOV / 2)`` (eq. 7).
+        ``f = 0.5 * X_res / tan(HFOV / 2)`` (eq. 8).
         """
-        f = 0.5 * width_px / math.tan(hfov_rad / 2.0)  # eq. 7
+        f = 0.5 * width_px / math.tan(hfov_rad / 2.0)  # eq. 8
         return cls(width_px, height_px, f, f, (width_px - 1) / 2.0, (height_px - 1) / 2.0)
 
     @property

@@ -34,7 +34,7 @@ class TsdfFusion:
         block_count: voxel blocks allocated (16^3 voxels each).
         max_depth_std_m: pixels whose sensor-model standard deviation exceeds this are not
             integrated. Plain TSDF weighting cannot discount them, and at grazing incidence
-            eq. 8 gives centimetres of error (0: keep every pixel).
+            eq. 9 gives centimetres of error (0: keep every pixel).
     """
 
     def __init__(

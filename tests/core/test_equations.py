@@ -20,19 +20,19 @@ from taskgrasp_core.types import CameraIntrinsics
 from taskgrasp_plugins.constraints.criteria import contact_angle_probability, surface_probability
 
 
-def test_focal_length_eq7():
+def test_focal_length_eq8():
     # f = 0.5 * 1280 / tan(32.5 deg) = 640 / 0.637070 = 1004.60 px
     assert DepthNoiseModel().focal_px == pytest.approx(1004.60, abs=0.01)
     intr = CameraIntrinsics.from_hfov(1280, 720, math.radians(65))
     assert intr.fx_px == pytest.approx(1004.60, abs=0.01)
 
 
-def test_depth_rms_error_eq6():
+def test_depth_rms_error_eq7():
     # d = 500 mm: 0.08 * 500^2 / (55 * 1004.60) = 0.36197 mm
     assert depth_rms_error_mm(np.array(500.0), DepthNoiseModel()) == pytest.approx(0.36197, 1e-4)
 
 
-def test_incidence_error_eq8():
+def test_incidence_error_eq9():
     assert incidence_error_mm(np.array(0.0)) == 0.0
     # theta = pi/4: (pi/4) / (pi/4)^2 = 4/pi
     assert incidence_error_mm(np.array(math.pi / 4)) == pytest.approx(4 / math.pi)
@@ -53,9 +53,9 @@ def test_noise_on_a_fronto_parallel_plane_has_the_model_std():
     depth = np.full((64, 64), 0.5)
     rng = np.random.default_rng(0)
     noisy, var = apply_depth_noise(depth, 100.0, 100.0, 31.5, 31.5, DepthNoiseModel(), rng)
-    # On the optical axis the incidence angle is ~0, so only eq. 6 remains.
+    # On the optical axis the incidence angle is ~0, so only eq. 7 remains.
     assert np.sqrt(var[31:33, 31:33]) == pytest.approx(0.36197e-3, rel=1e-2)
-    # Off axis, eq. 8 adds variance; the drawn noise follows the reported variance.
+    # Off axis, eq. 9 adds variance; the drawn noise follows the reported variance.
     inner = (slice(2, -2), slice(2, -2))
     assert np.all(np.sqrt(var[inner]) >= 0.36197e-3 * 0.999)
     assert (noisy - depth)[inner].std() == pytest.approx(np.sqrt(var[inner].mean()), rel=0.05)

@@ -215,7 +215,7 @@ def test_noisy_sphere_radius_and_uncertainty_follow_incidence():
     r = np.linalg.norm(cloud.points_world - centre, axis=1)
     assert abs(np.median(r) - radius) < 0.002
     # The best (smallest) incidence angle over the cameras facing each point: the fused
-    # variance is dominated by that view, and eq. 8 grows with the angle.
+    # variance is dominated by that view, and eq. 9 grows with the angle.
     normals = (cloud.points_world - centre) / r[:, None]
     eyes = np.stack([v.camera.T_world_cam[:3, 3] for v in views])
     rays = eyes[None, :, :] - cloud.points_world[:, None, :]
