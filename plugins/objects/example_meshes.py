@@ -7,8 +7,8 @@ allows. The files are kilobytes; the specs are what a user copies.
 
 | spec | file | shows |
 |---|---|---|
-| ``hammer_scan.yaml`` | binary STL, mm, diagonal | slab parts, per-part density, V-HACD keys |
-| ``brush_ascii.yaml`` | ASCII STL, mm, diagonal | oriented boxes, one part's mass + total |
+| ``hammer_scan.yaml`` | binary STL, mm, diagonal | slab parts, per-part density, slices |
+| ``brush_ascii.yaml`` | ASCII STL, mm, diagonal | oriented boxes, one part's mass + total, V-HACD |
 | ``screwdriver_ply.yaml`` | binary PLY, m, tumbled | per-vertex label file, ``pose_offset: auto`` |
 | ``spoon_obj.yaml`` | OBJ, cm, diagonal | OBJ groups as parts, ``collision: pieces`` |
 | ``cup_glb.yaml`` | GLB, Y-up | materials as parts |
@@ -130,8 +130,10 @@ parts:
       slab: {{origin: *butt, direction: *across, intervals: [[-80, -19]]}}
 part_density_kg_m3: {{handle: 700, head: 7850, face: 7850, claw: 7850}}  # ash, steel
 friction: 0.5
-collision: decompose
-vhacd: {{resolution: 100000, max_vertices_per_hull: 32, timeout_s: 60}}
+# V-HACD (collision: decompose) cuts this hammer into 4 hulls 31 % larger than the solid;
+# 12 exact slabs along the handle give 15 pieces 7 % larger, as the generator's are.
+collision: slices
+slices: 12
 """)  # fmt: skip
     specs.append(spec)
 

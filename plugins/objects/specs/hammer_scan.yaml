@@ -29,5 +29,7 @@ parts:
       slab: {origin: *butt, direction: *across, intervals: [[-80, -19]]}
 part_density_kg_m3: {handle: 700, head: 7850, face: 7850, claw: 7850}  # ash, steel
 friction: 0.5
-collision: decompose
-vhacd: {resolution: 100000, max_vertices_per_hull: 32, timeout_s: 60}
+# V-HACD (collision: decompose) cuts this hammer into 4 hulls 31 % larger than the solid;
+# 12 exact slabs along the handle give 15 pieces 7 % larger, as the generator's are.
+collision: slices
+slices: 12
