@@ -64,7 +64,7 @@ class HourglassDetector:
         device: str = "cpu",
         threads: int = 1,
         peak_radius: int = 2,
-        min_confidence: float = 0.3,
+        min_confidence: float = 0.05,
         min_views: int = 2,
         reprojection_gate_px: float = 8.0,
         depth_check_m: float = 0.04,
