@@ -412,3 +412,10 @@ def test_shipped_model_on_a_mujoco_render_of_a_held_out_instance():
     assert np.all((kp.confidence > 0) & (kp.confidence <= 1))
     assert all(kp.names[a] in obj.keypoint_names for a, _ in kp.links)
     assert math.isfinite(float(np.sum(kp.confidence)))
+
+
+def test_datagen_refuses_evaluation_seeds(tmp_path):
+    from taskgrasp_plugins.keypoints.hourglass.datagen import generate
+
+    with pytest.raises(ConfigError, match="seed0"):
+        generate(tmp_path, 1, seed0=999)

@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from taskgrasp_core.cameras import CameraRig
+from taskgrasp_core.errors import ConfigError
 from taskgrasp_core.geometry import invert, look_at, make_pose, rot_z, transform_points
 from taskgrasp_core.types import (
     CameraIntrinsics,
@@ -183,7 +184,9 @@ def generate(
     """Render ``n_scenes`` scenes into ``out_dir`` (see the module docstring); resumes after the
     last complete shard. Returns the manifest."""
     if seed0 < MIN_TRAIN_SEED:
-        raise ValueError(f"seed0 must be >= {MIN_TRAIN_SEED} (evaluation uses 0-999), got {seed0}")
+        raise ConfigError(
+            f"datagen --seed0: must be >= {MIN_TRAIN_SEED} (evaluation uses 0-999), got {seed0}"
+        )
     os.environ.setdefault("MUJOCO_GL", "egl")
     from taskgrasp_plugins.objects import library
     from taskgrasp_plugins.simulators.mujoco_panda import MujocoPandaBackend

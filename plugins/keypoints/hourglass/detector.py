@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from taskgrasp_core.errors import ConfigError
+from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.types import Keypoints3D, KeypointSchema, RGBDView
 from taskgrasp_plugins.keypoints.hourglass import weights as wfile
 from taskgrasp_plugins.keypoints.hourglass.crop import Crop, cut, network_input, object_crop
@@ -96,8 +96,6 @@ class HourglassDetector:
         try:
             net.load_state_dict(self.model_file.state_dict)
         except RuntimeError as err:
-            from taskgrasp_core.errors import InputError
-
             raise InputError(
                 f"keypoints.weights: model file {self.model_file.path} does not fit its own "
                 f"network settings: {err}"

@@ -36,6 +36,7 @@ import numpy as np
 import torch
 from torch.nn import functional as nnf
 
+from taskgrasp_core.errors import InputError
 from taskgrasp_plugins.keypoints.hourglass import weights as wfile
 from taskgrasp_plugins.keypoints.hourglass.crop import DEPTH_SCALE_M
 from taskgrasp_plugins.keypoints.hourglass.network import (
@@ -75,7 +76,9 @@ def load_data(data_dirs: list[Path]) -> tuple[dict[str, Any], dict[str, np.ndarr
     for d, m in zip(data_dirs, manifests, strict=True):
         same = (m["classes"], m["keypoints"], m["settings"]["crop_px"])
         if same != (first["classes"], first["keypoints"], first["settings"]["crop_px"]):
-            raise ValueError(f"{d}: classes, keypoints or crop size differ from {data_dirs[0]}")
+            raise InputError(
+                f"training data {d}: classes, keypoints or crop size differ from {data_dirs[0]}"
+            )
     parts: dict[str, list[np.ndarray]] = {}
     for d, m in zip(data_dirs, manifests, strict=True):
         for s in m["shards"]:
