@@ -24,6 +24,8 @@ from taskgrasp_core.types import Generation, Grasp, ScoredGrasp, SurfaceCloud
 
 Float = NDArray[np.float64]
 WORLD_UP = np.array([0.0, 0.0, 1.0])
+# Seed weights below this fraction of the largest are zero (underflowed task scores).
+NEGLIGIBLE = 1e-6
 
 
 def seed_frame(point: Float, normal: Float, tilt_rad: float, up: Float = WORLD_UP) -> Float:
@@ -104,28 +106,36 @@ class SeedSampler:
         exclude: NDArray[np.int64] | None = None,
     ) -> NDArray[np.int64]:
         """Indices of seed points drawn with probability proportional to ``seed_weights``
-        (T_i); uniform when None or all zero. Points in ``exclude`` are not drawn while
-        others remain."""
+        (T_i); uniform when None or all zero.
+
+        A point whose weight is below ``NEGLIGIBLE`` of the largest is never a seed (a T_i of
+        1e-40 on a forbidden part is a zero that underflowed, not a chance). The first round
+        (``exclude`` empty) draws ``n_seeds`` points, with replacement when fewer points have
+        weight; a later round draws, without replacement, only points not in ``exclude``, so
+        it may return fewer seeds, or none when every eligible point was drawn before.
+        """
         n = len(cloud)
         if n == 0:
             raise InputError("sampling: the cloud is empty")
-        p = None
+        p = np.full(n, 1.0 / n)
         if seed_weights is not None:
             w = np.asarray(seed_weights, dtype=np.float64)
             if w.shape != (n,) or np.any(w < 0) or not np.all(np.isfinite(w)):
                 raise InputError(
                     f"sampling: seed weights must be ({n},) finite and >= 0, got {w.shape}"
                 )
-            if w.sum() > 0:
+            if w.max(initial=0.0) > 0:
+                w = np.where(w >= NEGLIGIBLE * w.max(), w, 0.0)
                 p = w / w.sum()
         if exclude is not None and len(exclude):
-            q = np.full(n, 1.0 / n) if p is None else p.copy()
+            q = p.copy()
             q[exclude] = 0.0
-            if q.sum() > 0:
-                p = q / q.sum()
-        replace = self.seed_with_replacement or self.n_seeds > n
-        if p is not None and not replace:
-            replace = np.count_nonzero(p) < self.n_seeds
+            left = int(np.count_nonzero(q))
+            if left == 0:
+                return np.zeros(0, dtype=np.int64)
+            size = min(self.n_seeds, left)
+            return rng.choice(n, size=size, replace=False, p=q / q.sum()).astype(np.int64)
+        replace = self.seed_with_replacement or np.count_nonzero(p) < self.n_seeds
         return rng.choice(n, size=self.n_seeds, replace=replace, p=p).astype(np.int64)
 
     def generate(
@@ -144,6 +154,8 @@ class SeedSampler:
         drawn = np.zeros(0, dtype=np.int64)
         for _ in range(self.max_rounds):
             seeds = self.draw_seeds(cloud, seed_weights, rng, exclude=drawn)
+            if len(seeds) == 0:  # every point with weight was tried
+                break
             drawn = np.concatenate([drawn, seeds])
             closed += self._candidates(seeds, cloud, gripper, support_z_m, score, accept, scored)
             if len(scored) >= self.min_accepted:

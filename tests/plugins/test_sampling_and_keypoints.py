@@ -170,3 +170,17 @@ def test_registered_table_filter_rejects_a_hand_below_the_support():
 
     assert table(grasp(0.05), ctx) is True
     assert table(grasp(0.005), ctx) is False  # fingertips would reach below the tray floor
+
+
+def test_underflowed_task_scores_are_never_seeds():
+    """T_i of 1e-40 on a forbidden part is a zero: later rounds stop instead of seeding it."""
+    sampler = taskgrasp_register_samplers()["seeds"]()
+    cloud = _line_cloud()
+    w = np.full(len(cloud), 1e-40)
+    w[:60] = 1.0
+    first = sampler.draw_seeds(cloud, w, np.random.default_rng(0))
+    assert np.all(first < 60)
+    second = sampler.draw_seeds(cloud, w, np.random.default_rng(1), exclude=first)
+    assert len(second) == 15 and np.all(second < 60)  # the 15 weighted points left
+    both = np.concatenate([first, second])
+    assert len(sampler.draw_seeds(cloud, w, np.random.default_rng(2), exclude=both)) == 0
