@@ -43,8 +43,9 @@ from taskgrasp_core.config import (  # noqa: E402
     with_default_selection,
 )
 from taskgrasp_core.geometry import transform_points  # noqa: E402
-from taskgrasp_core.pipeline import TrialRecord, run_trial  # noqa: E402
+from taskgrasp_core.pipeline import run_trial  # noqa: E402
 from taskgrasp_core.plugins import Registry, load_registry  # noqa: E402
+from taskgrasp_core.records import TrialRecord  # noqa: E402
 from taskgrasp_core.types import ExecutionResult, SceneSpec  # noqa: E402
 
 N_GRASPS = 20
