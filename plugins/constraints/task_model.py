@@ -25,15 +25,15 @@ Our readings where the paper is silent, all documented in docs/task_models.md:
   coordinates (|θ|, min(φ, π − φ)), which a direction shares with its mirror images across the
   frame's y and z planes: its scores do not depend on the sign rule (and there is no seam).
 * **Background (ours).** Each keypoint also has a mixture of the directions to the exemplar's
-  *other* points near the link; its factor of T_i is the good density times the posterior
-  probability of a good direction (:meth:`KeypointMixture.log_score`). On unseen library
-  instances this lifted the share of seeds on a dustpan's handle from 62-95 % to over 99 %
-  and on a cup's handle from 63-91 % to 92-99 % (docs/task_models.md). ``background: false``
-  at fit time gives the paper's model.
+  *other* points near the link; its factor of T_i is the support of the good density times
+  the posterior probability of a good direction (:meth:`KeypointMixture.log_score`). On 20
+  unseen instances per class (benchmarks/bench_task_models.py) this lifted the share of seeds
+  on a dustpan's handle from 4.9 % to 95.7 % and on a cup's handle from 59.6 % to 83.1 %.
+  ``background: false`` at fit time gives the paper's model.
 * **Normalisation per object.** The densities of a mixture depend on how an instance's
   proportions bend the directions: on a shorter shaft the peak density fell more than tenfold.
-  T_i is therefore the product of the densities divided by its largest value over the object's
-  cloud, so the best point of every instance scores 1 and P3 keeps its weight in eq. 2.
+  T_i is therefore the product of the keypoint factors divided by its largest value over the
+  object's cloud, so the best point of every instance scores 1 and P3 keeps its weight in eq. 2.
 """
 
 from __future__ import annotations
@@ -677,11 +677,12 @@ class SphericalGmmTaskModels:
                 f"constraints.task_model.models_dir: {self.models_dir} is not a folder"
             )
         self.normalise = normalise
+        self._available = shipped_models(self.models_dir)  # read once, not per trial
         self._cache: dict[str, TaskModelData] = {}
 
     def resolve(self, object_class: str, task: str) -> TaskModelData:
         """The model that scores ``task`` on ``object_class``."""
-        available = shipped_models(self.models_dir)
+        available = self._available
         if self.model is not None and (self.model.endswith(".json") or "/" not in self.model):
             return self._load(self.model, Path(self.model))
         name = (

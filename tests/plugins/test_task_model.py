@@ -144,8 +144,8 @@ def test_scores_lie_in_unit_range_and_favour_the_exemplar_parts(screwdriver_mode
     _, model = screwdriver_model
     obj = make_screwdriver(instance="canonical_2")  # shorter handle, longer shaft
     pts, _ = sample_surface(obj, 0.002, np.random.default_rng(3))
-    ts = model_scores = tm.score_points(model, pts, _skeleton(obj))
-    assert model_scores.values.max() == pytest.approx(1.0)  # normalised per object
+    ts = tm.score_points(model, pts, _skeleton(obj))
+    assert ts.values.max() == pytest.approx(1.0)  # normalised per object
     assert ts.values.min() >= 0.0
     parts = np.array(part_labels(obj, pts))
     p = ts.values / ts.values.sum()
