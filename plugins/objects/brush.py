@@ -7,6 +7,7 @@ household hand brushes (blocks 90-160 mm x 35-55 mm, bristles 25-50 mm, handles 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,8 @@ RANGES = {
     "bristle_length_m": (0.025, 0.050),
 }
 CHOICES = {"handle_material": ("wood", "plastic")}
+BRISTLE_INSET_M = 0.003  # the bristle pad is this much smaller than the block on each side
+REST_MARGIN_M = 0.005  # the COM must lie this far inside the pad's butt-side edge
 CANONICAL = {
     # dustpan-set hand brush, beech
     "canonical_0": BrushParams(0.140, 0.025, 0.016, 0.010, 0.130, 0.045, 0.018, 0.035, "wood"),
@@ -68,7 +71,7 @@ def build(p: BrushParams, instance: str) -> ObjectModel:
     zb = p.bristle_length_m  # bristles from z = 0 to zb, block above
     zc = zb + p.block_thickness_m / 2
     block = mg.rounded_box((Lb, p.block_width_m, p.block_thickness_m), 0.004, (Lh + Lb / 2, 0, zc))
-    inset = 0.003
+    inset = BRISTLE_INSET_M
     bristles = mg.rounded_box(
         (Lb - 2 * inset, p.block_width_m - 2 * inset, zb + 0.002), 0.002,
         (Lh + Lb / 2, 0, (zb + 0.002) / 2),
@@ -100,6 +103,28 @@ def build(p: BrushParams, instance: str) -> ObjectModel:
     )
 
 
+def rests_on_bristles(p: BrushParams) -> bool:
+    """Does the brush's centre of mass lie over its bristle pad (``REST_MARGIN_M`` inside)?
+
+    A long solid handle (plastic is 1.7 times as dense as beech) on a short block puts the
+    centre of mass behind the pad, and such a brush tips back onto its butt: no real hand
+    brush is made so. The range box alone cannot exclude it (seeds 0 and 100045 drew a
+    170 mm plastic handle on a 120 mm block), so random draws must pass this test. Masses from
+    the solids' nominal volumes (the handle's superellipse section, the block and pad boxes).
+    """
+    Lh, Lb = p.handle_length_m, p.block_length_m
+    rho = mg.MATERIALS
+    n = 3.0  # the handle section's exponent in build()
+    section = 4 * (p.handle_width_m / 2) * (p.handle_thickness_m / 2)
+    section *= math.gamma(1 + 1 / n) ** 2 / math.gamma(1 + 2 / n)
+    m_handle = rho[p.handle_material].density_kg_m3 * section * Lh
+    m_block = rho["wood"].density_kg_m3 * Lb * p.block_width_m * p.block_thickness_m
+    pad = (Lb - 2 * BRISTLE_INSET_M) * (p.block_width_m - 2 * BRISTLE_INSET_M)
+    m_pad = rho["bristle"].density_kg_m3 * pad * p.bristle_length_m
+    com_x = (m_handle * Lh / 2 + (m_block + m_pad) * (Lh + Lb / 2)) / (m_handle + m_block + m_pad)
+    return com_x >= Lh + BRISTLE_INSET_M + REST_MARGIN_M
+
+
 def make_brush(*, instance: str = "canonical_0", seed: int = 0, scale: float = 1.0) -> ObjectModel:
     """A hand brush: ``instance`` is one of ``CANONICAL`` or ``"random"`` (uses ``seed``).
 
@@ -109,6 +134,6 @@ def make_brush(*, instance: str = "canonical_0", seed: int = 0, scale: float = 1
     s = check_scale(scale, CLASS)
     p, name = resolve_instance(
         BrushParams, class_name=CLASS, instance=instance, seed=seed, canonical=CANONICAL,
-        ranges=RANGES, choices=CHOICES,
+        ranges=RANGES, choices=CHOICES, feasible=rests_on_bristles,
     )  # fmt: skip
     return mg.scaled(build(p, name), s)

@@ -9,7 +9,10 @@ Each generator describes its parameters as a frozen dataclass with
 
 ``instance="random"`` with ``seed=s`` draws every field from ``numpy.random.default_rng``
 seeded with ``(class salt, s)``, so the same seed always gives the same instance and classes
-do not share random streams.
+do not share random streams. A generator may add ``feasible(params) -> bool`` for what a box
+of ranges cannot say (a brush whose handle outweighs its bristle pad would tip onto its butt):
+a draw it rejects is followed by the next draw of the same stream, so every seed whose first
+draw is feasible keeps the instance it always had.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import zlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
 import numpy as np
@@ -26,6 +29,7 @@ from taskgrasp_core.errors import ConfigError
 
 P = TypeVar("P")
 
+MAX_DRAWS = 100
 MIN_SCALE = 0.25
 MAX_SCALE = 4.0
 
@@ -70,19 +74,30 @@ def sample_params(
     choices: Mapping[str, tuple[str, ...]],
     class_name: str,
     seed: int,
+    feasible: Callable[[P], bool] | None = None,
 ) -> P:
-    """Draw a random parameter set, deterministic in ``(class_name, seed)``."""
+    """Draw a random parameter set, deterministic in ``(class_name, seed)``.
+
+    With ``feasible``, draws are repeated from the same stream until one passes (at most
+    ``MAX_DRAWS``; more means the ranges and the predicate disagree, a bug of the generator).
+    """
     salt = zlib.crc32(class_name.encode())
     rng = np.random.default_rng([salt, int(seed)])
-    values: dict[str, Any] = {}
-    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
-        if f.name in ranges:
-            lo, hi = ranges[f.name]
-            values[f.name] = float(rng.uniform(lo, hi))
-        elif f.name in choices:
-            opts = choices[f.name]
-            values[f.name] = opts[int(rng.integers(len(opts)))]
-    return cls(**values)
+    for _ in range(MAX_DRAWS):
+        values: dict[str, Any] = {}
+        for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+            if f.name in ranges:
+                lo, hi = ranges[f.name]
+                values[f.name] = float(rng.uniform(lo, hi))
+            elif f.name in choices:
+                opts = choices[f.name]
+                values[f.name] = opts[int(rng.integers(len(opts)))]
+        params = cls(**values)
+        if feasible is None or feasible(params):
+            return params
+    raise RuntimeError(
+        f"internal: {class_name} seed {seed}: no feasible parameters in {MAX_DRAWS} draws"
+    )
 
 
 def resolve_instance(
@@ -94,6 +109,7 @@ def resolve_instance(
     canonical: Mapping[str, P],
     ranges: Mapping[str, tuple[float, float]],
     choices: Mapping[str, tuple[str, ...]],
+    feasible: Callable[[P], bool] | None = None,
 ) -> tuple[P, str]:
     """Parameters and instance name for ``instance`` (a canonical name or ``"random"``)."""
     valid = [*canonical, "random"]
@@ -108,7 +124,7 @@ def resolve_instance(
             )
         if seed < 0:
             raise ConfigError(f"object.seed for {class_name}: expected >= 0, got {seed}")
-        params = sample_params(cls, ranges, choices, class_name, int(seed))
+        params = sample_params(cls, ranges, choices, class_name, int(seed), feasible)
         name = f"random_{int(seed)}"
     elif instance in canonical:
         params = canonical[instance]
