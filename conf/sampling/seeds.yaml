@@ -4,7 +4,8 @@ name: seeds
 # with ~sampling.filters.NAME (a plain list of names works too).
 filters:
   table_clearance:
-    clearance_m: 0.003
+    clearance_m: 0.003  # the palm
+    fingertip_clearance_m: -0.001  # fingertips may touch the support (force-controlled descent)
 n_seeds: 45
 rotations_deg: [0.0, 20.0, -20.0]
 refine_iterations: 3

@@ -11,7 +11,7 @@ from taskgrasp_core.geometry import transform_points
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.scoring import ScoringContext
 from taskgrasp_core.types import Grasp
-from taskgrasp_plugins.grippers.panda import box_corners, gripper_boxes
+from taskgrasp_plugins.grippers.panda import box_corners, finger_boxes
 
 
 def contact_angle_probability(alphas_rad: np.ndarray, cone_angle_rad: float) -> float:
@@ -98,17 +98,30 @@ class TableClearance:
 
     Args:
         clearance_m: how far above the support plane every gripper box corner must stay.
+        fingertip_clearance_m: the same for the finger boxes alone; None: ``clearance_m``.
+            A negative value lets the fingertips touch the support (within that tolerance),
+            as a robot pinching a flat object does under force control: the backend's
+            descent stops when the fingertips meet the support, the palm keeps
+            ``clearance_m``.
     """
 
-    def __init__(self, *, clearance_m: float = 0.003) -> None:
+    def __init__(
+        self, *, clearance_m: float = 0.003, fingertip_clearance_m: float | None = None
+    ) -> None:
         self.clearance_m = clearance_m
+        self.fingertip_clearance_m = (
+            clearance_m if fingertip_clearance_m is None else fingertip_clearance_m
+        )
 
     def __call__(self, grasp: Grasp, context: ScoringContext) -> bool:
         spec = context.gripper
         opening = spec.max_width_m if grasp.pregrasp_width_m is None else grasp.pregrasp_width_m
-        corners = np.concatenate([box_corners(b) for b in gripper_boxes(spec, opening)])
-        z = transform_points(grasp.T_world_gripper, corners)[:, 2]
-        return bool(z.min() >= context.support_z_m + self.clearance_m)
+        T = grasp.T_world_gripper
+        fingers = np.concatenate([box_corners(b) for b in finger_boxes(spec, opening)])
+        palm = np.concatenate([box_corners(b) for b in spec.palm_boxes_tcp])
+        z_fingers = transform_points(T, fingers)[:, 2].min() - context.support_z_m
+        z_palm = transform_points(T, palm)[:, 2].min() - context.support_z_m
+        return bool(z_fingers >= self.fingertip_clearance_m and z_palm >= self.clearance_m)
 
 
 @hookimpl

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from taskgrasp_core.geometry import invert, make_pose, transform_points
+from taskgrasp_core.geometry import invert, make_pose, rotation_about, transform_points
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import Box, Grasp, GripperSpec, SurfaceCloud
 from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
@@ -62,7 +62,23 @@ class PandaGripper:
             during the approach.
         max_retreat_m: how far the hand may retreat along its approach axis to keep its
             fingertips above the support plane (0: never).
-        support_clearance_m: the height above the support plane the retreat aims for.
+        support_clearance_m: the height above the support plane the retreat aims for; 0 puts
+            the fingertips on the support, as a robot pinching a flat object does under force
+            control (the backend stops the descent on contact, see docs/objects.md).
+        max_level_deg: ours, not the paper's: when the closing axis follows a tilted normal
+            (the rim of a spoon's bowl, a thin wall's edge) and the lower finger would reach
+            below the support even after the retreat, turn the hand about its x axis through
+            the +y finger's face, by at most this angle, until the closing axis is level, and
+            close there: a hand pinching an object that lies flat closes parallel to the
+            table. 0 disables.
+        contact_inset_m: ours: None keeps contacts anywhere in the pad's footprint grown by
+            ``collision_margin_m``; a number makes each finger stop at its pad's own face and
+            requires its contact patch to reach this far inside the pad's edges, so a pad that
+            would touch a thin object only with its tip or side edge (a spoon's handle under a
+            tilted jaw) is no grasp.
+        below_support_tol_m: cloud points more than this below the support plane are ignored
+            when closing: the object cannot be there, they are fusion artefacts (a TSDF
+            leaves up to 10 mm of surface below the tray floor under a flat object).
     """
 
     def __init__(
@@ -75,6 +91,9 @@ class PandaGripper:
         pregrasp_margin_m: float = 0.01,
         max_retreat_m: float = 0.012,
         support_clearance_m: float = 0.004,
+        max_level_deg: float = 0.0,
+        contact_inset_m: float | None = None,
+        below_support_tol_m: float = float("inf"),
     ) -> None:
         self.spec = panda_gripper_spec(max_force_n)
         self.contact_band_m = contact_band_m
@@ -83,6 +102,9 @@ class PandaGripper:
         self.pregrasp_margin_m = pregrasp_margin_m
         self.max_retreat_m = max_retreat_m
         self.support_clearance_m = support_clearance_m
+        self.max_level_rad = float(np.radians(max_level_deg))
+        self.contact_inset_m = contact_inset_m
+        self.below_support_tol_m = below_support_tol_m
 
     def close_on(
         self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
@@ -94,21 +116,59 @@ class PandaGripper:
         object, the open hand first backs off along +y (at most ``max_backoff_m``), as the
         arm does when it brings the open hand around an object. If the pre-shaped hand would
         then reach below ``support_z_m + support_clearance_m``, it retreats along its approach
-        axis (at most ``max_retreat_m``) and closes again there.
+        axis (at most ``max_retreat_m``) and closes again there; if that is not enough, it
+        levels its closing axis (at most ``max_level_deg``) and retreats again.
         """
-        grasp = self._close(cloud, np.asarray(T_world_gripper, dtype=np.float64))
-        if grasp is None or self.max_retreat_m <= 0:
-            return grasp
-        lowest = self._lowest_z(grasp)
+        T = np.asarray(T_world_gripper, dtype=np.float64)
+        valid = cloud.points_world[:, 2] >= support_z_m - self.below_support_tol_m
+        grasp = self._close(cloud, T, valid)
+        if grasp is None:
+            return None
         floor = support_z_m + self.support_clearance_m
+        if self.max_retreat_m <= 0 or self._lowest_z(grasp) >= floor:
+            return grasp
+        retreated = self._retreat(cloud, T, grasp, floor, valid)
+        if self._lowest_z(retreated) >= floor or self.max_level_rad <= 0:
+            return retreated
+        T_level = self._levelled(T)
+        if T_level is None:
+            return retreated
+        level = self._close(cloud, T_level, valid)
+        if level is None:
+            return retreated
+        level = self._retreat(cloud, T_level, level, floor, valid)
+        return level if self._lowest_z(level) >= floor else retreated
+
+    def _retreat(
+        self, cloud: SurfaceCloud, T: Float, grasp: Grasp, floor: float, valid: NDArray[np.bool_]
+    ) -> Grasp:
+        """``grasp`` closed again from ``T`` moved back along -z until the pre-shaped hand
+        clears ``floor`` (at most ``max_retreat_m``); ``grasp`` itself if that fails."""
+        lowest = self._lowest_z(grasp)
         rise_per_m = -grasp.T_world_gripper[2, 2]  # moving back along -z raises by -a_z
         if lowest >= floor or rise_per_m < 0.3:
             return grasp
         retreat = (floor - lowest) / rise_per_m + 1e-4
         if retreat > self.max_retreat_m:
             return grasp
-        T_back = np.asarray(T_world_gripper, dtype=np.float64) @ make_pose(t=(0.0, 0.0, -retreat))
-        return self._close(cloud, T_back) or grasp
+        T_back = T @ make_pose(t=(0.0, 0.0, -retreat))
+        return self._close(cloud, T_back, valid) or grasp
+
+    def _levelled(self, T: Float) -> Float | None:
+        """``T`` turned about its x axis through the open +y finger's face until the closing
+        axis y is horizontal with the approach z pointing down; None beyond ``max_level_deg``.
+        """
+        y_z, z_z = T[2, 1], T[2, 2]
+        if z_z > -1e-6:  # a horizontal or upward approach has no level pinch nearby
+            return None
+        # y' = cos(phi) y + sin(phi) z has no z part; with z_z < 0 the new approach
+        # z' = cos(phi) z - sin(phi) y still points down.
+        phi = float(np.arctan(-y_z / z_z))
+        if abs(phi) > self.max_level_rad:
+            return None
+        pivot = make_pose(t=(0.0, self.spec.max_width_m / 2.0, 0.0))
+        R = make_pose(rotation_about((1.0, 0.0, 0.0), phi))
+        return T @ pivot @ R @ invert(pivot)
 
     def _lowest_z(self, grasp: Grasp) -> float:
         """Lowest world z of the pre-shaped hand's boxes."""
@@ -116,9 +176,10 @@ class PandaGripper:
         corners = np.concatenate([box_corners(b) for b in gripper_boxes(self.spec, opening)])
         return float(transform_points(grasp.T_world_gripper, corners)[:, 2].min())
 
-    def _close(self, cloud: SurfaceCloud, T: Float) -> Grasp | None:
+    def _close(self, cloud: SurfaceCloud, T: Float, valid: NDArray[np.bool_]) -> Grasp | None:
         spec = self.spec
         p = transform_points(invert(T), cloud.points_world)
+        p[~valid] = np.inf  # outside every box and every footprint
         w_open = spec.max_width_m
         pad = spec.finger_pad
         hx, hy, hz = pad.half_extents
@@ -130,7 +191,14 @@ class PandaGripper:
             return None
         p[:, 1] -= shift
         T = T @ make_pose(t=(0.0, shift, 0.0))
-        between = in_footprint & (np.abs(p[:, 1]) < w_open / 2.0)
+        if self.contact_inset_m is None:
+            on_pad = in_footprint
+            inner = np.ones(len(p), dtype=bool)
+        else:  # the pads stop at the first points of their own faces, not of the margin
+            dx, dz = np.abs(p[:, 0] - pad.center[0]), np.abs(p[:, 2] - pad.center[2])
+            on_pad = (dx <= hx) & (dz <= hz)
+            inner = (dx <= hx - self.contact_inset_m) & (dz <= hz - self.contact_inset_m)
+        between = on_pad & (np.abs(p[:, 1]) < w_open / 2.0)
         if np.count_nonzero(between) < 2:
             return None
         y = p[between, 1]
@@ -150,6 +218,10 @@ class PandaGripper:
         idx = np.flatnonzero(between)
         plus = idx[y >= y_max - self.contact_band_m]
         minus = idx[y <= y_min + self.contact_band_m]
+        # A finger that meets the object only with its edge or tip does not hold it.
+        plus, minus = plus[inner[plus]], minus[inner[minus]]
+        if len(plus) == 0 or len(minus) == 0:
+            return None
         T_centered = T @ make_pose(t=(0.0, mid, 0.0))
         y_world = T[:3, 1]
         contacts = np.stack(

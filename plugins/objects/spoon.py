@@ -1,8 +1,12 @@
-"""Spoon generator: a thin curved handle and an ellipsoidal bowl shell.
+"""Spoon generator: an ellipsoidal bowl shell and a handle that arches up from the table.
 
 Build frame: +x from the handle's butt (x = 0) to the bowl's tip; the bowl opens upward and
-the spoon rests on the bowl's underside and the handle's end. Ranges follow table and serving
-spoons (overall 150-230 mm; bowls 40-70 mm x 25-45 mm, 6-12 mm deep; 1.2-2.5 mm stainless).
+the spoon rests on the bowl's underside and the handle's end. Seen from the side, a real spoon
+lying bowl-up is not flat: the handle's end lies on the table, the handle rises toward the neck
+to its highest point (the "drop" between handle and bowl of flatware design) and the neck
+falls to the bowl's rim. Ranges cover dessert, table and serving spoons (overall 135-250 mm;
+bowls 40-80 x 25-50 mm, 6-13 mm deep; 1.5-3.5 mm stainless; the handle's apex 4-18 mm above
+the rim). Sources of the dimensions: docs/objects.md.
 """
 
 from __future__ import annotations
@@ -32,28 +36,52 @@ class SpoonParams:
     handle_end_width_m: float
     handle_neck_width_m: float
     thickness_m: float
-    handle_curvature: float  # 0 straight .. 1 strongly bowed handle
+    apex_rise_m: float  # the handle's highest centreline point above the bowl's rim
+    apex_fraction: float  # where that point is, as a fraction of handle_length_m from the butt
     bowl_length_m: float
     bowl_width_m: float
     bowl_depth_m: float
 
 
 RANGES = {
-    "handle_length_m": (0.100, 0.160),
-    "handle_end_width_m": (0.015, 0.028),
-    "handle_neck_width_m": (0.006, 0.010),
-    "thickness_m": (0.0015, 0.0025),
-    "handle_curvature": (0.0, 1.0),
-    "bowl_length_m": (0.040, 0.070),
-    "bowl_width_m": (0.025, 0.045),
-    "bowl_depth_m": (0.006, 0.012),
+    "handle_length_m": (0.095, 0.170),
+    "handle_end_width_m": (0.015, 0.030),
+    "handle_neck_width_m": (0.005, 0.011),
+    "thickness_m": (0.0015, 0.0035),
+    "apex_rise_m": (0.004, 0.018),
+    "apex_fraction": (0.60, 0.85),
+    "bowl_length_m": (0.040, 0.080),
+    "bowl_width_m": (0.025, 0.050),
+    "bowl_depth_m": (0.006, 0.013),
 }
 CHOICES: dict[str, tuple[str, ...]] = {}
 CANONICAL = {
-    "canonical_0": SpoonParams(0.125, 0.022, 0.008, 0.002, 0.4, 0.058, 0.038, 0.009),  # table
-    "canonical_1": SpoonParams(0.100, 0.018, 0.007, 0.0018, 0.2, 0.045, 0.030, 0.007),  # dessert
-    "canonical_2": SpoonParams(0.155, 0.026, 0.009, 0.0025, 0.7, 0.068, 0.044, 0.011),  # serving
+    # table spoon, 183 mm overall (the handle's apex 17 mm above the table)
+    "canonical_0": SpoonParams(0.125, 0.022, 0.008, 0.0025, 0.008, 0.75, 0.058, 0.038, 0.009),
+    # dessert spoon, 145 mm (a flatter handle: apex 12 mm)
+    "canonical_1": SpoonParams(0.100, 0.018, 0.007, 0.002, 0.005, 0.70, 0.045, 0.030, 0.007),
+    # serving spoon, 223 mm (apex 23 mm)
+    "canonical_2": SpoonParams(0.155, 0.026, 0.009, 0.003, 0.012, 0.78, 0.068, 0.044, 0.011),
 }
+
+
+def _smoothstep(s: np.ndarray) -> np.ndarray:
+    return 3 * s**2 - 2 * s**3
+
+
+def handle_profile_z(p: SpoonParams, u: np.ndarray) -> np.ndarray:
+    """Height of the handle's centreline at ``u`` in [0, 1] (butt to neck), metres.
+
+    The butt lies on the table (z = t/2, level), the centreline rises smoothly to
+    ``bowl_depth_m + apex_rise_m`` at ``apex_fraction`` (level there) and falls to the rim
+    (z = depth - t/2) at the neck: the side profile of flatware lying bowl-up.
+    """
+    t, c = p.thickness_m, p.bowl_depth_m
+    z_end, z_apex, z_neck = t / 2, c + p.apex_rise_m, c - t / 2
+    ua = p.apex_fraction
+    rise = z_end + (z_apex - z_end) * _smoothstep(np.clip(u / ua, 0, 1))
+    fall = z_apex + (z_neck - z_apex) * _smoothstep(np.clip((u - ua) / (1 - ua), 0, 1))
+    return np.where(u <= ua, rise, fall)
 
 
 def build(p: SpoonParams, instance: str) -> ObjectModel:
@@ -77,16 +105,16 @@ def build(p: SpoonParams, instance: str) -> ObjectModel:
                                      bb * np.sin(vv) * np.sin(uu),
                                      c - cc * np.cos(vv)], -1).reshape(-1, 3))  # fmt: skip
             hulls.append(np.concatenate(pts))
-    # handle: from the butt (x = 0) into the bowl's rim at the neck, bowed up by curvature
-    u = np.linspace(0, 1, 24)
+    # handle: from the butt (x = 0) to the bowl's rim at the neck, arching over the table
+    u = np.linspace(0, 1, 32)
     x = u * (p.handle_length_m + 0.004)
-    z_end, z_neck = t / 2, c - t / 2
-    z = z_end + (z_neck - z_end) * u**1.5 + 0.010 * p.handle_curvature * np.sin(np.pi * u)
+    z = handle_profile_z(p, u)
     path = np.stack([x, np.zeros_like(u), z], 1)
     w = p.handle_end_width_m + (p.handle_neck_width_m - p.handle_end_width_m) * u**0.8
     secs = [mg.superellipse(wi / 2, t / 2, 2.5, 20) for wi in w]
     handle = mg.sweep(path, secs, side=(0, 1, 0))
-    hh = mg.segment_hulls(mg.sweep_rings(path, secs, side=(0, 1, 0)), 4)
+    # 8 pieces: the hull of a longer piece of the arch would fill the space under it
+    hh = mg.segment_hulls(mg.sweep_rings(path, secs, side=(0, 1, 0)), 8)
     parts = [
         mg.PartSolid("bowl", bowl, "stainless", hulls),
         mg.PartSolid("handle", handle, "stainless", hh),

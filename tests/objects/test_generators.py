@@ -145,3 +145,62 @@ def test_canonical_objects_come_to_rest(canonical_objects, cls_name):
         assert r.linear_speed_m_s < 1e-3, (cls_name, i, r)
         assert r.penetration_m < 2e-3 and abs(r.lowest_z_m) < 3e-3, (cls_name, i, r)
         assert r.tilt_rad < 0.1, (cls_name, i, r)  # stays as it was placed
+
+
+def test_random_brushes_rest_on_their_bristles():
+    from taskgrasp_plugins.objects import brush
+    from taskgrasp_plugins.objects.meshing import MATERIALS  # noqa: F401  (densities used)
+
+    # seeds 0 and 100045 once drew a long plastic handle on a short block
+    for seed in (0, 27, 100045):
+        o = library.make_brush(instance="random", seed=seed)
+        r = drop_test(o)
+        assert r.linear_speed_m_s < 1e-3 and r.tilt_rad < 0.1, (seed, r)
+    bad = brush.BrushParams(0.175, 0.022, 0.015, 0.004, 0.100, 0.046, 0.012, 0.026, "plastic")
+    assert not brush.rests_on_bristles(bad)
+    with pytest.raises(ConfigError, match="no stable resting facet"):
+        brush.build(bad, "bad")  # the predicate agrees with the resting analysis
+    good = dataclasses.replace(bad, handle_material="wood", handle_length_m=0.120)
+    assert brush.rests_on_bristles(good)
+    brush.build(good, "good")
+
+
+def test_feasible_redraws_keep_feasible_seeds():
+    from taskgrasp_plugins.objects import brush
+    from taskgrasp_plugins.objects.params import sample_params
+
+    args = (brush.BrushParams, brush.RANGES, brush.CHOICES, "brush")
+    for seed in range(40):
+        first = sample_params(*args, seed)
+        chosen = sample_params(*args, seed, brush.rests_on_bristles)
+        assert brush.rests_on_bristles(chosen)
+        if brush.rests_on_bristles(first):
+            assert chosen == first  # a feasible first draw is the instance it always was
+        else:
+            assert chosen != first
+
+
+def test_spoon_handle_arches_from_the_table_to_the_neck(canonical_objects):
+    from taskgrasp_plugins.objects import spoon
+
+    for i in range(3):
+        name = f"canonical_{i}"
+        p = spoon.CANONICAL[name]
+        o = canonical_objects[("spoon", name)]
+        V = o.vertices_obj
+        axis = o.keypoint("handle_end") - o.keypoint("handle_start")
+        axis[2] = 0.0
+        axis /= np.linalg.norm(axis)
+        s = (V - o.keypoint("handle_start")) @ axis  # distance from the butt along the spoon
+        handle = (s >= 0) & (s <= p.handle_length_m)
+        # the butt rests on the table, the bowl's underside too
+        assert V[handle & (s < 0.01), 2].min() < 1e-3
+        assert V[s > p.handle_length_m + 0.01, 2].min() < 1e-3
+        # the handle's highest point stands clear of the rim, near the neck
+        top = V[handle, 2].max()
+        assert top >= p.bowl_depth_m + p.apex_rise_m - 1e-3
+        s_top = s[handle][np.argmax(V[handle, 2])]
+        assert 0.5 * p.handle_length_m < s_top < p.handle_length_m
+        # under the apex there is air: the handle's underside is well above the table
+        under = V[handle & (np.abs(s - s_top) < 0.003), 2].min()
+        assert under > 0.008, (name, under)

@@ -9,7 +9,7 @@ import pytest
 
 from taskgrasp_core.geometry import make_pose
 from taskgrasp_core.scoring import ScoringContext
-from taskgrasp_core.types import SurfaceCloud
+from taskgrasp_core.types import Grasp, SurfaceCloud
 from taskgrasp_plugins.constraints.criteria import ContactAngle, TableClearance
 from taskgrasp_plugins.grippers.panda import PandaGripper
 from taskgrasp_plugins.grippers.sampling import SeedSampler, seed_frame
@@ -129,3 +129,118 @@ def test_sampler_generates_135_attempts_and_refines():
     w[7] = 1.0
     seeds = SeedSampler(seed_with_replacement=True).draw_seeds(cloud, w, np.random.default_rng(0))
     assert np.all(seeds == 7)
+
+
+def plate_cloud(thickness=0.003, width=0.04, length=0.06, centre=(0.5, 0.0), support_z=0.01):
+    """A thin plate lying on the support: top face plus side edges whose normals tilt 45 deg
+    up (what a 2 mm TSDF makes of a spoon's rim), and a few fusion artefacts under it."""
+    cx, cy = centre
+    xs = np.arange(cx - length / 2, cx + length / 2 + 1e-9, 0.002)
+    ys = np.arange(cy - width / 2, cy + width / 2 + 1e-9, 0.002)
+    X, Y = np.meshgrid(xs, ys)
+    top = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, support_z + thickness)])
+    pts, nrm = [top], [np.tile([0.0, 0.0, 1.0], (len(top), 1))]
+    s = math.sqrt(0.5)
+    for sign in (-1.0, 1.0):
+        for z in np.arange(support_z + 0.001, support_z + thickness + 1e-9, 0.001):
+            e = np.column_stack([xs, np.full(len(xs), cy + sign * width / 2), np.full(len(xs), z)])
+            pts.append(e)
+            nrm.append(np.tile([0.0, sign * s, s], (len(xs), 1)))
+    under = np.column_stack([xs, np.full(len(xs), cy), np.full(len(xs), support_z - 0.006)])
+    pts.append(under)
+    nrm.append(np.tile([0.0, 0.0, -1.0], (len(xs), 1)))
+    P, N = np.concatenate(pts), np.concatenate(nrm)
+    return SurfaceCloud(P, N, np.zeros(len(P)), np.zeros(len(P)))
+
+
+FLAT = dict(
+    support_clearance_m=0.0,
+    max_retreat_m=0.02,
+    max_level_deg=60.0,
+    contact_inset_m=0.002,
+    below_support_tol_m=0.001,
+)
+
+
+def test_flat_object_pinched_level_with_fingertips_on_the_support():
+    support = 0.01
+    cloud = plate_cloud(thickness=0.006, support_z=support)
+    edge = np.array([0.5, 0.02, support + 0.004])
+    T = seed_frame(edge, np.array([0.0, math.sqrt(0.5), math.sqrt(0.5)]), 0.0)
+    T = T @ make_pose(t=(0.0, -(0.04 - 0.004), 0.0))
+    ctx = ScoringContext(cloud, PandaGripper().spec, support, "handover", "plate")
+    touching = TableClearance(fingertip_clearance_m=-0.001)
+    # The paper's closing follows the tilted normal: the lower finger would dig into the
+    # support, and neither the retreat nor the table filter let it through.
+    g0 = PandaGripper().close_on(cloud, T, support)
+    assert g0 is None or not touching(g0, ctx)
+    g = PandaGripper(**FLAT).close_on(cloud, T, support)
+    assert g is not None and touching(g, ctx)
+    assert not TableClearance()(g, ctx)  # the fingertips are on the support, not 3 mm above
+    assert abs(g.T_world_gripper[2, 1]) < 1e-6  # closing axis level
+    assert g.T_world_gripper[2, 2] == pytest.approx(-1.0)  # approach straight down
+    assert g.width_m == pytest.approx(0.04, abs=1e-6)
+    tip_z = g.T_world_gripper[2, 3] - 0.0088
+    assert tip_z == pytest.approx(support, abs=1e-3)
+    # With levelling off, the same candidate stays out.
+    no_level = PandaGripper(**{**FLAT, "max_level_deg": 0.0}).close_on(cloud, T, support)
+    assert no_level is None or not touching(no_level, ctx)
+
+
+def test_points_below_the_support_are_not_the_object():
+    support = 0.01
+    plate = plate_cloud(thickness=0.006, support_z=support)
+    # a TSDF skirt: surface 1.5 mm below the support, reaching 10 mm past the plate's edges
+    ys = np.arange(-0.03, 0.03 + 1e-9, 0.002)
+    skirt = np.column_stack([np.full(len(ys), 0.5), ys, np.full(len(ys), support - 0.0015)])
+    P = np.concatenate([plate.points_world, skirt])
+    N = np.concatenate([plate.normals_world, np.tile([0.0, 0.0, -1.0], (len(ys), 1))])
+    cloud = SurfaceCloud(P, N, np.zeros(len(P)), np.zeros(len(P)))
+    R = np.column_stack([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
+    R[:, 0] = np.cross(R[:, 1], R[:, 2])  # closing along world y, approach down
+    T = make_pose(R, (0.5, 0.0, support + 0.0088))
+    keep_all = PandaGripper(**{**FLAT, "below_support_tol_m": float("inf")})
+    kept = keep_all.close_on(cloud, T, support)
+    g = PandaGripper(**FLAT).close_on(cloud, T, support)
+    assert g is not None and g.width_m == pytest.approx(0.04, abs=1e-6)
+    # kept, the skirt collides with the fingers (margin) or widens the grasp
+    assert kept is None or kept.width_m > 0.05
+
+
+def test_a_pad_touching_with_its_edge_is_no_grasp():
+    # A 3 mm strip lying on the support: the pads end 8.8 mm past the TCP; with the TCP
+    # 11 mm up only the margin below the fingertips reaches the strip.
+    support = 0.01
+    cloud = plate_cloud(thickness=0.003, width=0.02, support_z=support)
+    T = top_down(x=0.5, y=0.0, z=support + 0.0088 + 0.0025)
+    loose = PandaGripper(max_retreat_m=0.0, below_support_tol_m=0.001)
+    assert loose.close_on(cloud, T, support) is not None  # the margin counts as contact
+    strict = PandaGripper(max_retreat_m=0.0, below_support_tol_m=0.001, contact_inset_m=0.002)
+    assert strict.close_on(cloud, T, support) is None
+    # Lower, with the pads 2 mm over the strip's edge, it holds.
+    T_low = top_down(x=0.5, y=0.0, z=support + 0.0088 - 0.0005)
+    assert strict.close_on(cloud, T_low, support) is not None
+
+
+def test_table_filter_lets_fingertips_touch_but_not_the_palm():
+    cloud = box_cloud()
+    ctx = ScoringContext(cloud, PandaGripper().spec, 0.01, "handover", "box")
+    g = PandaGripper(max_retreat_m=0.0).close_on(cloud, top_down(z=0.0188), 0.01)
+    assert g is not None  # fingertips exactly on the support
+    assert not TableClearance()(g, ctx)
+    assert TableClearance(fingertip_clearance_m=-0.001)(g, ctx)
+    deep = PandaGripper(max_retreat_m=0.0).close_on(cloud, top_down(z=0.0168), 0.01)
+    assert deep is not None and not TableClearance(fingertip_clearance_m=-0.001)(deep, ctx)
+    # The palm keeps clearance_m: a horizontal approach with the hand's x axis vertical puts
+    # the palm (32 mm half-height) 12 mm into the support while the fingers (10.5 mm) clear it.
+    R = np.column_stack([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    side = Grasp(
+        make_pose(R, (0.5, 0.0, 0.01 + 0.02)),
+        0.03,
+        np.array([[0.5, 0.015, 0.03], [0.5, -0.015, 0.03]]),
+        np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]),
+        np.array([[0.0, -1.0, 0.0], [0.0, 1.0, 0.0]]),
+        pregrasp_width_m=0.05,
+    )
+    assert not TableClearance(fingertip_clearance_m=-0.1)(side, ctx)
+    assert TableClearance(clearance_m=-0.02)(side, ctx)
