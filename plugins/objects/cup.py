@@ -1,8 +1,9 @@
 """Cup generator: a hollow, slightly tapered ceramic body with a handle loop.
 
 Build frame: z up along the cup's axis, bottom at z = 0, handle toward +x. The cup stands
-upright. Ranges follow common mugs and cups (about 70-120 mm tall, 65-95 mm across, 3-7 mm
-stoneware walls; a 330 ml mug is about 95 x 82 mm).
+upright. Ranges follow common mugs and cups (60-125 mm tall, 60-100 mm across, from espresso
+cups to 15 oz mugs; 2.5-3.5 mm porcelain to 4-7 mm stoneware walls; an 11 oz mug is about
+95 x 82 mm). Sources of the dimensions: docs/objects.md.
 """
 
 from __future__ import annotations
@@ -43,10 +44,10 @@ class CupParams:
 
 
 RANGES = {
-    "height_m": (0.070, 0.120),
-    "top_diameter_m": (0.065, 0.095),
+    "height_m": (0.060, 0.125),
+    "top_diameter_m": (0.060, 0.100),
     "bottom_ratio": (0.78, 1.0),
-    "wall_thickness_m": (0.003, 0.007),
+    "wall_thickness_m": (0.0025, 0.007),
     "bottom_thickness_m": (0.005, 0.010),
     "handle_reach_m": (0.020, 0.035),
     "handle_width_m": (0.008, 0.016),

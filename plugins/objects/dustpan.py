@@ -47,7 +47,7 @@ RANGES = {
     "pan_depth_m": (0.180, 0.260),
     "back_height_m": (0.045, 0.080),
     "front_height_m": (0.008, 0.020),
-    "wall_thickness_m": (0.002, 0.0035),
+    "wall_thickness_m": (0.0015, 0.0035),
     "handle_length_m": (0.080, 0.160),
     "handle_diameter_m": (0.020, 0.030),
     "handle_rise_m": (0.0, 0.030),

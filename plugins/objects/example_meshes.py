@@ -244,7 +244,7 @@ keypoints:
 parts:
   default: handle
   groups: {{handle: handle, bowl: bowl}}
-mass_kg: 0.053
+mass_kg: {sp.mass_kg:.3f}
 friction: 0.35
 collision: pieces
 collision_mesh: spoon_collision.obj

@@ -2,8 +2,8 @@
 
 Build frame: the axis is +x from the handle's butt (x = 0) toward the tip; the screwdriver
 lies on its side (handle and tip touch the tray). Ranges follow common hand screwdrivers
-(e.g. ISO 2380 slotted and ISO 8764 PH sizes: handles 90-120 mm x 25-35 mm, blades
-4-7 mm x 75-150 mm).
+(ISO 2380 slotted and ISO 8764 PH0-PH3 sizes: handles 80-125 mm x 22-40 mm, blades
+3-8 mm x 60-200 mm; stubby and precision drivers are not covered). Sources: docs/objects.md.
 """
 
 from __future__ import annotations
@@ -43,11 +43,11 @@ class ScrewdriverParams:
 
 
 RANGES = {
-    "handle_length_m": (0.090, 0.120),
-    "handle_diameter_m": (0.025, 0.035),
+    "handle_length_m": (0.080, 0.125),
+    "handle_diameter_m": (0.022, 0.040),
     "handle_front_ratio": (0.55, 0.80),
-    "shaft_diameter_m": (0.004, 0.007),
-    "shaft_length_m": (0.075, 0.150),
+    "shaft_diameter_m": (0.003, 0.008),
+    "shaft_length_m": (0.060, 0.200),
     "tip_length_m": (0.006, 0.010),
 }
 CHOICES = {

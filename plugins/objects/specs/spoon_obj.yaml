@@ -5,13 +5,13 @@ class: spoon
 mesh: spoon.obj
 units: cm
 keypoints:
-  handle_start: [-4.572, -7.919, 0.098]
-  handle_end: [1.678, 2.906, 0.806]
-  tip: [4.528, 7.842, 0.850]
+  handle_start: [-4.574, -7.923, 0.124]
+  handle_end: [1.676, 2.902, 0.815]
+  tip: [4.513, 7.817, 0.850]
 parts:
   default: handle
   groups: {handle: handle, bowl: bowl}
-mass_kg: 0.053
+mass_kg: 0.065
 friction: 0.35
 collision: pieces
 collision_mesh: spoon_collision.obj
