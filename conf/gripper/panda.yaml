@@ -9,6 +9,6 @@ pregrasp_margin_m: 0.01
 # the retreat aims at the support plane itself and may go 20 mm back along the approach.
 max_retreat_m: 0.02
 support_clearance_m: 0.0
-max_level_deg: 60.0  # ours: level the closing axis over a flat object (0 = the paper's closing)
+max_level_deg: 60.0  # ours: level the hand over a flat object (0 = the paper's closing)
 contact_inset_m: 0.002  # ours: a pad must touch 2 mm inside its edges (null = old footprint)
 below_support_tol_m: 0.001  # cloud points more than 1 mm below the support are fusion artefacts

@@ -67,10 +67,10 @@ class PandaGripper:
             control (the backend stops the descent on contact, see docs/objects.md).
         max_level_deg: ours, not the paper's: when the closing axis follows a tilted normal
             (the rim of a spoon's bowl, a thin wall's edge) and the lower finger would reach
-            below the support even after the retreat, turn the hand about its x axis through
-            the +y finger's face, by at most this angle, until the closing axis is level, and
-            close there: a hand pinching an object that lies flat closes parallel to the
-            table. 0 disables.
+            below the support even after the retreat, level the hand about the +y finger's
+            face (the closing axis turned horizontal by at most this angle, the approach
+            straight down) and close there: a hand pinching an object that lies flat stands
+            its pads upright on the table. 0 disables.
         contact_inset_m: ours: None keeps contacts anywhere in the pad's footprint grown by
             ``collision_margin_m``; a number makes each finger stop at its pad's own face and
             requires its contact patch to reach this far inside the pad's edges, so a pad that
@@ -155,8 +155,9 @@ class PandaGripper:
         return self._close(cloud, T_back, valid) or grasp
 
     def _levelled(self, T: Float) -> Float | None:
-        """``T`` turned about its x axis through the open +y finger's face until the closing
-        axis y is horizontal with the approach z pointing down; None beyond ``max_level_deg``.
+        """``T`` levelled about the open +y finger's face: the closing axis turned horizontal
+        (about the hand's x axis, at most ``max_level_deg``) and the approach straight down,
+        so the pads stand upright on the support; None beyond ``max_level_deg``.
         """
         y_z, z_z = T[2, 1], T[2, 2]
         if z_z > -1e-6:  # a horizontal or upward approach has no level pinch nearby
@@ -166,9 +167,13 @@ class PandaGripper:
         phi = float(np.arctan(-y_z / z_z))
         if abs(phi) > self.max_level_rad:
             return None
-        pivot = make_pose(t=(0.0, self.spec.max_width_m / 2.0, 0.0))
-        R = make_pose(rotation_about((1.0, 0.0, 0.0), phi))
-        return T @ pivot @ R @ invert(pivot)
+        half = self.spec.max_width_m / 2.0
+        y = np.cos(phi) * T[:3, 1] + np.sin(phi) * T[:3, 2]
+        y[2] = 0.0
+        y /= np.linalg.norm(y)
+        z = np.array([0.0, 0.0, -1.0])  # then turned about y' until the approach is vertical
+        face = T[:3, 3] + half * T[:3, 1]
+        return make_pose(np.column_stack([np.cross(y, z), y, z]), face - half * y)
 
     def _lowest_z(self, grasp: Grasp) -> float:
         """Lowest world z of the pre-shaped hand's boxes."""

@@ -182,6 +182,11 @@ def test_flat_object_pinched_level_with_fingertips_on_the_support():
     assert g.width_m == pytest.approx(0.04, abs=1e-6)
     tip_z = g.T_world_gripper[2, 3] - 0.0088
     assert tip_z == pytest.approx(support, abs=1e-3)
+    # A candidate tilted 10 degrees about its closing axis is levelled upright too.
+    T20 = seed_frame(edge, np.array([0.0, math.sqrt(0.5), math.sqrt(0.5)]), math.radians(10))
+    g20 = PandaGripper(**FLAT).close_on(cloud, T20 @ make_pose(t=(0.0, -0.036, 0.0)), support)
+    assert g20 is not None and g20.T_world_gripper[2, 2] == pytest.approx(-1.0)
+    assert touching(g20, ctx)
     # With levelling off, the same candidate stays out.
     no_level = PandaGripper(**{**FLAT, "max_level_deg": 0.0}).close_on(cloud, T, support)
     assert no_level is None or not touching(no_level, ctx)
