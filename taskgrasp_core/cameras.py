@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
-from taskgrasp_core.errors import ConfigError
 from taskgrasp_core.geometry import look_at
 from taskgrasp_core.types import CameraIntrinsics, CameraSpec, SceneLayout
+from taskgrasp_core.validation import Range, check_fields
 
 
 @dataclass(frozen=True)
@@ -27,20 +28,19 @@ class CameraRig:
         target_height_m: height above the support surface of the point the cameras look at.
     """
 
-    n_views: int = 4
-    width_px: int = 640
-    height_px: int = 360
-    hfov_deg: float = 65.0
-    radius_m: float = 0.38
-    height_m: float = 0.42
-    first_azimuth_deg: float = 45.0
-    target_height_m: float = 0.02
+    # Image sizes are bounded by memory: each view holds RGB, depth, variance and mask
+    # (about 30 B per pixel), so 64 views of 4096 x 4096 would be 32 GB.
+    n_views: Annotated[int, Range(1, 64)] = 4
+    width_px: Annotated[int, Range(16, 4096)] = 640
+    height_px: Annotated[int, Range(16, 4096)] = 360
+    hfov_deg: Annotated[float, Range(0.0, 180.0, low_open=True, high_open=True)] = 65.0
+    radius_m: Annotated[float, Range(0.0, 5.0, low_open=True)] = 0.38
+    height_m: Annotated[float, Range(0.0, 5.0, low_open=True)] = 0.42
+    first_azimuth_deg: Annotated[float, Range(-360.0, 360.0)] = 45.0
+    target_height_m: Annotated[float, Range(-1.0, 1.0)] = 0.02
 
     def __post_init__(self) -> None:
-        if self.n_views < 1:
-            raise ConfigError(f"cameras.n_views: expected >= 1, got {self.n_views}")
-        if not 0 < self.hfov_deg < 180:
-            raise ConfigError(f"cameras.hfov_deg: expected in (0, 180), got {self.hfov_deg}")
+        check_fields(self, "cameras")
 
     @property
     def intrinsics(self) -> CameraIntrinsics:

@@ -14,13 +14,20 @@ import types
 import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Annotated, Any, Optional
 
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from taskgrasp_core.cameras import CameraRig
 from taskgrasp_core.errors import ConfigError
 from taskgrasp_core.types import ExecutionProtocol, SceneLayout
+from taskgrasp_core.validation import (
+    UINT32_MAX,
+    Range,
+    check_fields,
+    check_order,
+    check_value,
+)
 
 # Provider groups the console script fills in when the user chose none (see DESIGN.md: they
 # cannot be in the defaults list and still be selectable with "+group=option").
@@ -188,15 +195,27 @@ class ProviderChoice:
 
 @dataclass(frozen=True)
 class ObjectChoice:
-    """The object part of the config, unpacked."""
+    """The object part of the config, unpacked and checked (``object.*`` ranges)."""
 
     name: str
     instance: str
-    seed: int
-    scale_range: tuple[float, float]
-    yaw_range_deg: tuple[float, float]
-    xy_jitter_m: float
+    seed: Annotated[int, Range(0, UINT32_MAX)]
+    scale_range: Annotated[tuple[float, float], Range(0.0, 10.0, low_open=True)]
+    yaw_range_deg: Annotated[tuple[float, float], Range(-360.0, 360.0)]
+    # The tray's floor is 0.50 x 0.40 m: a larger shift puts the object on its wall.
+    xy_jitter_m: Annotated[float, Range(0.0, 0.2)]
     spec: str | None
+
+    def __post_init__(self) -> None:
+        check_fields(self, "object")
+        check_order(
+            "object.scale_range[0]", self.scale_range[0], "object.scale_range[1]",
+            self.scale_range[1],
+        )  # fmt: skip
+        check_order(
+            "object.yaw_range_deg[0]", self.yaw_range_deg[0], "object.yaw_range_deg[1]",
+            self.yaw_range_deg[1],
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -274,13 +293,13 @@ def _filters(node: Any) -> dict[str, dict[str, Any]]:
     )
 
 
-def _pair(value: Any, key: str) -> tuple[float, float]:
-    if not isinstance(value, Sequence) or len(value) != 2:
+def _pair(value: Any, key: str) -> tuple[Any, Any]:
+    """``[low, high]`` as a tuple; the numbers are checked by :class:`ObjectChoice`."""
+    if OmegaConf.is_config(value):
+        value = OmegaConf.to_container(value, resolve=True)
+    if isinstance(value, str) or not isinstance(value, Sequence) or len(value) != 2:
         raise ConfigError(f"{key}: expected [low, high], got {value!r}")
-    lo, hi = float(value[0]), float(value[1])
-    if lo > hi:
-        raise ConfigError(f"{key}: low {lo} is above high {hi}")
-    return lo, hi
+    return value[0], value[1]
 
 
 def _build(cls: type, node: Any, key: str) -> Any:
@@ -324,18 +343,20 @@ def unpack(cfg: DictConfig) -> TrialSettings:
     obj = ObjectChoice(
         name=str(o.name),
         instance=str(o.instance),
-        seed=int(o.seed),
+        seed=o.seed,
         scale_range=_pair(o.scale_range, "object.scale_range"),
         yaw_range_deg=_pair(o.yaw_range_deg, "object.yaw_range_deg"),
-        xy_jitter_m=float(o.xy_jitter_m),
+        xy_jitter_m=o.xy_jitter_m,
         spec=None if o.spec is None else str(o.spec),
     )
-    if obj.scale_range[0] <= 0:
-        raise ConfigError(f"object.scale_range: scales must be positive, got {obj.scale_range}")
     sampling = cfg.get("sampling")
     filters = _filters(sampling.get("filters") if sampling is not None else None)
     criteria_settings = _plain(cfg.constraints.criteria, "constraints.criteria")
-    weights = _plain(cfg.constraints.weights, "constraints.weights")
+    weights = check_value(
+        _plain(cfg.constraints.weights, "constraints.weights"),
+        Mapping[str, Annotated[float, Range(0.0, 1000.0)]],
+        "constraints.weights",
+    )
     seeds = str(cfg.constraints.seeds)
     if seeds not in SEED_SOURCES:
         raise ConfigError(f"constraints.seeds: expected one of {list(SEED_SOURCES)}, got {seeds!r}")
@@ -359,10 +380,12 @@ def unpack(cfg: DictConfig) -> TrialSettings:
             "null; set a task model provider"
         )
     return TrialSettings(
-        seed=int(cfg.seed),
+        seed=check_value(cfg.seed, Annotated[int, Range(0, UINT32_MAX)], "seed"),
         object=obj,
-        task=str(cfg.task.name),
-        also_judge=tuple(str(t) for t in cfg.task.get("also_judge") or ()),
+        task=check_value(cfg.task.name, str, "task.name"),
+        also_judge=tuple(
+            check_value(list(cfg.task.get("also_judge") or ()), list[str], "task.also_judge")
+        ),
         weights=weights,
         criteria_settings={k: dict(v or {}) for k, v in criteria_settings.items()},
         filters=filters,

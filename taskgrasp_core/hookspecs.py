@@ -18,7 +18,7 @@ keyword arguments of plain Python types (never a ``DictConfig``).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -144,6 +144,19 @@ def taskgrasp_register_grasp_filters() -> Mapping[str, Factory] | None:
 
 
 # --- judging ---------------------------------------------------------------------------------
+
+
+@hookspec
+def taskgrasp_object_tasks(class_name: str) -> Sequence[str] | None:
+    """The tasks this plugin can judge for objects of ``class_name``; called once the trial's
+    object is built, before anything is rendered.
+
+    Returns the task names (those :func:`taskgrasp_judge_suitability` answers for), or None
+    when the plugin knows nothing of the class. The lists of all plugins are merged; a trial
+    whose ``task.name`` or ``task.also_judge`` is in none of them fails with a
+    :class:`~taskgrasp_core.errors.ConfigError` listing the class's tasks.
+    """
+
 
 
 @hookspec(firstresult=True)

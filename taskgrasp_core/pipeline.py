@@ -23,7 +23,7 @@ import pluggy
 from taskgrasp_core.config import TrialSettings
 from taskgrasp_core.errors import ConfigError, InputError, TaskGraspError
 from taskgrasp_core.geometry import invert, make_pose, rot_z, transform_points
-from taskgrasp_core.plugins import Registry, factory_parameters
+from taskgrasp_core.plugins import Registry, check_settings, factory_parameters
 from taskgrasp_core.protocols import (
     FusionMethod,
     GraspSampler,
@@ -92,6 +92,30 @@ def object_kwargs(
     return out
 
 
+def class_tasks(pm: pluggy.PluginManager, class_name: str) -> tuple[str, ...]:
+    """Every task some plugin judges for ``class_name`` (hook ``taskgrasp_object_tasks``)."""
+    found: dict[str, None] = {}
+    for tasks in pm.hook.taskgrasp_object_tasks(class_name=class_name):
+        found.update(dict.fromkeys(str(t) for t in tasks or ()))
+    return tuple(found)
+
+
+def check_tasks(pm: pluggy.PluginManager, class_name: str, settings: TrialSettings) -> None:
+    """Refuse a ``task.name`` or ``task.also_judge`` entry that no plugin judges for the class.
+
+    Without this a screwdriver asked to ``pour`` ran and recorded ``task_suitable: null``.
+    """
+    known = class_tasks(pm, class_name)
+    asked = [("task.name", settings.task)]
+    asked += [(f"task.also_judge[{i}]", t) for i, t in enumerate(settings.also_judge)]
+    for key, task in asked:
+        if task not in known:
+            raise ConfigError(
+                f"{key}: {task!r} is not a task of class {class_name!r}; its tasks: "
+                f"{list(known) or 'none (no plugin judges this class)'}"
+            )
+
+
 def initial_object_pose(
     obj: ObjectModel, settings: TrialSettings, rng: np.random.Generator
 ) -> np.ndarray:
@@ -152,6 +176,40 @@ class Planner:
     weights: Mapping[str, float]
     filters: Mapping[str, GraspFilter]
     seeds_from_task: bool
+
+
+def check_trial_settings(settings: TrialSettings, registry: Registry) -> None:
+    """Check every provider's settings against its factory's signature (names, types,
+    ranges; :func:`~taskgrasp_core.plugins.check_settings`) without building anything, so a
+    bad value fails before a simulator opens. Raises ConfigError naming the full key."""
+    providers = [
+        ("simulators", settings.sim, "sim"),
+        ("fusion", settings.fusion, "fusion"),
+        ("keypoints", settings.keypoints, "keypoints"),
+        ("grippers", settings.gripper, "gripper"),
+        ("samplers", settings.sampling, "sampling"),
+    ]
+    for kind, choice, key in providers:
+        check_settings(registry.factory(kind, choice.name, f"{key}.name"), choice.settings, key)
+    if settings.task_model is not None:
+        tm = settings.task_model
+        factory = registry.factory("task_models", tm.name, f"{tm.group}.name")
+        check_settings(factory, {**tm.settings, "model": settings.task_model_name}, tm.group)
+    normalised_weights(settings.weights)
+    for name in settings.weights:
+        key = f"constraints.criteria.{name}"
+        factory = registry.factory("criteria", name, f"constraints.weights.{name}")
+        check_settings(factory, settings.criteria_settings.get(name, {}), key)
+    for name in settings.criteria_settings:
+        if name not in settings.weights:
+            raise ConfigError(
+                f"constraints.criteria.{name}: settings for a criterion with no weight; "
+                f"weighted criteria: {sorted(settings.weights)}"
+            )
+    for name, opts in settings.filters.items():
+        factory = registry.factory("filters", name, f"sampling.filters.{name}")
+        check_settings(factory, opts, f"sampling.filters.{name}")
+    registry.factory("objects", settings.object.name, "object.name")
 
 
 def build_planner(settings: TrialSettings, registry: Registry) -> Planner:
@@ -303,8 +361,12 @@ def observe_in_simulation(
     registry: Registry,
     sim: SimulatorBackend,
     rng: np.random.Generator,
+    pm: pluggy.PluginManager | None = None,
 ) -> Observation:
     """Make the trial's object, settle it in ``sim`` and render the views.
+
+    With ``pm``, the trial's tasks are checked against the object's class
+    (:func:`check_tasks`) before the scene is built.
 
     The simulator is the observation source: its ground truth is set aside in the observation
     for the oracle and for result.json, never handed to a detector.
@@ -314,6 +376,8 @@ def observe_in_simulation(
         record.scale = float(rng.uniform(*settings.object.scale_range))
         obj = factory(**object_kwargs(factory, settings, record.scale))
         record.object = obj
+        if pm is not None:
+            check_tasks(pm, obj.class_name, settings)
         T_init = initial_object_pose(obj, settings, rng)
         record.T_world_obj_initial = T_init
     with _stage(record, "scene"):
@@ -339,6 +403,7 @@ def _run_stages(
 ) -> None:
     rng = np.random.default_rng(settings.seed)
     with _stage(record, "plugins"):
+        check_trial_settings(settings, registry)
         sim: SimulatorBackend = registry.create(
             "simulators", settings.sim.name, settings.sim.settings, "sim"
         )
@@ -348,7 +413,7 @@ def _run_stages(
             name: str(getattr(crit, "paper_symbol", name))
             for name, crit in planner.criteria.items()
         }
-    observation = observe_in_simulation(record, settings, registry, sim, rng)
+    observation = observe_in_simulation(record, settings, registry, sim, rng, pm)
     plan(record, planner, observation, settings.task, rng)
     if settings.output.scene_png:
         with _stage(record, "picture"):

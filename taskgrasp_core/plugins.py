@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import inspect
 import os
-import types
-import typing
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -20,6 +18,7 @@ import pluggy
 
 from taskgrasp_core import hookspecs
 from taskgrasp_core.errors import ConfigError, PluginError
+from taskgrasp_core.validation import check_value, hints_of
 
 ENTRY_POINT_GROUP = "taskgrasp"
 BLOCK_ENV = "TASKGRASP_BLOCK_PLUGINS"
@@ -192,57 +191,33 @@ def factory_parameters(factory: Callable[..., Any]) -> dict[str, inspect.Paramet
     }
 
 
-def _resolved_hints(factory: Callable[..., Any]) -> dict[str, Any]:
-    target = factory.__init__ if inspect.isclass(factory) else factory
-    try:
-        return typing.get_type_hints(target)
-    except Exception:  # unresolvable forward references: skip type checks
-        return {}
-
-
-def _type_ok(value: Any, hint: Any) -> bool:
-    origin = typing.get_origin(hint)
-    if hint is Any or hint is inspect.Parameter.empty:
-        return True
-    if origin in (typing.Union, types.UnionType):
-        return any(_type_ok(value, h) for h in typing.get_args(hint))
-    if hint is type(None):
-        return value is None
-    if hint is float:
-        return isinstance(value, int | float) and not isinstance(value, bool)
-    if hint is int:
-        return isinstance(value, int) and not isinstance(value, bool)
-    if hint in (bool, str):
-        return isinstance(value, hint)
-    if origin is typing.Literal:
-        return value in typing.get_args(hint)
-    if origin in (list, tuple, typing.Sequence) or hint in (list, tuple):
-        return isinstance(value, list | tuple)
-    if origin in (dict, typing.Mapping) or hint is dict:
-        return isinstance(value, Mapping)
-    return True
+def settings_target(factory: Callable[..., Any]) -> Callable[..., Any]:
+    """What declares a factory's settings: the factory, or for a lazy factory that takes
+    ``**settings`` and names the real constructor in ``settings_of`` (a zero-argument
+    callable returning it), that constructor."""
+    of = getattr(factory, "settings_of", None)
+    return of() if callable(of) else factory
 
 
 def check_settings(
     factory: Callable[..., Any], settings: Mapping[str, Any], key: str
 ) -> dict[str, Any]:
-    """Reject unknown keys and values of the wrong type, naming ``key.field``."""
-    params = factory_parameters(factory)
+    """Reject unknown keys, and values of the wrong type, not finite or out of the range the
+    factory's signature declares (:mod:`taskgrasp_core.validation`), naming ``key.field``.
+
+    Returns the settings to pass (an int given for a float converted).
+    """
+    target = settings_target(factory)
+    params = factory_parameters(target)
     accepts_any = any(
-        p.kind == p.VAR_KEYWORD for p in inspect.signature(factory).parameters.values()
+        p.kind == p.VAR_KEYWORD for p in inspect.signature(target).parameters.values()
     )
-    hints = _resolved_hints(factory)
+    hints = hints_of(target)
     out: dict[str, Any] = {}
     for name, value in settings.items():
         if name not in params and not accepts_any:
             raise ConfigError(
                 f"{key}.{name}: unknown setting; valid settings: {sorted(params) or 'none'}"
             )
-        hint = hints.get(name, inspect.Parameter.empty)
-        if not _type_ok(value, hint):
-            raise ConfigError(
-                f"{key}.{name}: expected {getattr(hint, '__name__', hint)}, got "
-                f"{type(value).__name__} {value!r}"
-            )
-        out[name] = value
+        out[name] = check_value(value, hints.get(name, Any), f"{key}.{name}")
     return out

@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from taskgrasp_core.errors import ConfigError
+from taskgrasp_core.validation import Range, check_fields
 
 Float = NDArray[np.float64]
 
@@ -38,20 +38,18 @@ class DepthNoiseModel:
         enabled: False renders ideal depth (variance still reported).
     """
 
-    x_res_px: int = 1280
-    hfov_deg: float = 65.0
-    subpixel: float = 0.08
-    baseline_mm: float = 55.0
-    max_incidence_deg: float = 80.0
+    x_res_px: Annotated[int, Range(16, 8192)] = 1280
+    hfov_deg: Annotated[float, Range(0.0, 180.0, low_open=True, high_open=True)] = 65.0
+    subpixel: Annotated[float, Range(0.0, 10.0)] = 0.08
+    baseline_mm: Annotated[float, Range(0.0, 1000.0, low_open=True)] = 55.0
+    # eq. 9 diverges at 90 degrees.
+    max_incidence_deg: Annotated[float, Range(0.0, 90.0, low_open=True, high_open=True)] = 80.0
     combine: Literal["sum_of_squares", "sum_of_errors"] = "sum_of_squares"
     enabled: bool = True
 
     def __post_init__(self) -> None:
-        if self.combine not in ("sum_of_squares", "sum_of_errors"):
-            raise ConfigError(
-                "sensor.combine: expected 'sum_of_squares' or 'sum_of_errors', "
-                f"got {self.combine!r}"
-            )
+        # The simulators build this from their ``depth_noise`` setting.
+        check_fields(self, "sim.depth_noise")
 
     @property
     def focal_px(self) -> float:

@@ -15,13 +15,14 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from taskgrasp_core.errors import InputError
 from taskgrasp_core.geometry import as_pose
+from taskgrasp_core.validation import Range, check_fields, check_order
 
 Float = NDArray[np.float64]
 Int = NDArray[np.int64]
@@ -371,14 +372,19 @@ class SceneLayout:
     ``table_top_z_m + tray_floor_height_m``.
     """
 
-    table_top_z_m: float = 0.0
-    table_size_m: tuple[float, float] = (1.6, 1.2)
-    table_center_xy_m: tuple[float, float] = (0.45, 0.0)
-    tray_center_xy_m: tuple[float, float] = (0.5, 0.0)
-    tray_size_m: tuple[float, float] = (0.50, 0.40)
-    tray_floor_height_m: float = 0.01
-    tray_wall_height_m: float = 0.03
-    tray_wall_thickness_m: float = 0.01
+    # Ranges: within the Panda's reach (0.85 m) and a few metres of the base; checked by
+    # __post_init__ and by the config (layout.*).
+    table_top_z_m: Annotated[float, Range(-1.0, 1.0)] = 0.0
+    table_size_m: Annotated[tuple[float, float], Range(0.1, 5.0)] = (1.6, 1.2)
+    table_center_xy_m: Annotated[tuple[float, float], Range(-3.0, 3.0)] = (0.45, 0.0)
+    tray_center_xy_m: Annotated[tuple[float, float], Range(-3.0, 3.0)] = (0.5, 0.0)
+    tray_size_m: Annotated[tuple[float, float], Range(0.05, 2.0)] = (0.50, 0.40)
+    tray_floor_height_m: Annotated[float, Range(0.0, 0.2)] = 0.01
+    tray_wall_height_m: Annotated[float, Range(0.0, 0.3)] = 0.03
+    tray_wall_thickness_m: Annotated[float, Range(0.0, 0.1, low_open=True)] = 0.01
+
+    def __post_init__(self) -> None:
+        check_fields(self, "layout")
 
     @property
     def support_z_m(self) -> float:
@@ -584,13 +590,24 @@ class Generation:
 class ExecutionProtocol:
     """How a backend executes a grasp (paper: lift 10 cm, hold 10 s)."""
 
-    pregrasp_offset_m: float = 0.10
-    approach_speed_m_s: float = 0.10
-    close_time_s: float = 1.0
-    lift_height_m: float = 0.10
-    lift_speed_m_s: float = 0.10
-    hold_time_s: float = 10.0
-    success_min_raise_m: float = 0.08
+    pregrasp_offset_m: Annotated[float, Range(0.0, 0.5, low_open=True)] = 0.10
+    approach_speed_m_s: Annotated[float, Range(0.0, 2.0, low_open=True)] = 0.10
+    close_time_s: Annotated[float, Range(0.0, 30.0, low_open=True)] = 1.0
+    lift_height_m: Annotated[float, Range(0.0, 0.5, low_open=True)] = 0.10
+    lift_speed_m_s: Annotated[float, Range(0.0, 2.0, low_open=True)] = 0.10
+    # A hold of 0 s would call any grasp that survives the lift stable (the paper holds 10 s).
+    hold_time_s: Annotated[float, Range(0.0, 600.0, low_open=True)] = 10.0
+    success_min_raise_m: Annotated[float, Range(0.0, 0.5, low_open=True)] = 0.08
+
+    def __post_init__(self) -> None:
+        check_fields(self, "execution")
+        # A raise above the lift itself could never count as stable.
+        check_order(
+            "execution.success_min_raise_m",
+            self.success_min_raise_m,
+            "execution.lift_height_m",
+            self.lift_height_m,
+        )
 
 
 @dataclass(frozen=True)

@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import math
+from typing import Annotated
 
 import numpy as np
 
-from taskgrasp_core.errors import ConfigError
 from taskgrasp_core.geometry import transform_points
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.scoring import ScoringContext
 from taskgrasp_core.types import Grasp
+from taskgrasp_core.validation import Range, checked
 from taskgrasp_plugins.grippers.panda import box_corners, gripper_boxes
 
 
@@ -47,12 +48,12 @@ class ContactAngle:
 
     paper_symbol = "P1"
 
-    def __init__(self, *, cone_angle_deg: float = 70.0) -> None:
-        if not 0 < cone_angle_deg < 180:
-            raise ConfigError(
-                f"constraints.criteria.contact_angle.cone_angle_deg: expected in (0, 180), "
-                f"got {cone_angle_deg}"
-            )
+    @checked("constraints.criteria.contact_angle")
+    def __init__(
+        self,
+        *,
+        cone_angle_deg: Annotated[float, Range(0.0, 180.0, low_open=True, high_open=True)] = 70.0,
+    ) -> None:
         self.cone_angle_rad = math.radians(cone_angle_deg)
 
     def __call__(self, grasp: Grasp, context: ScoringContext) -> float:
@@ -74,12 +75,10 @@ class SurfaceQuality:
 
     paper_symbol = "P2"
 
-    def __init__(self, *, c_max_m2: float | None = None) -> None:
-        if c_max_m2 is not None and c_max_m2 <= 0:
-            raise ConfigError(
-                "constraints.criteria.surface_quality.c_max_m2: must be positive or null, "
-                f"got {c_max_m2}"
-            )
+    @checked("constraints.criteria.surface_quality")
+    def __init__(
+        self, *, c_max_m2: Annotated[float, Range(0.0, 1.0, low_open=True)] | None = None
+    ) -> None:
         self.c_max_m2 = c_max_m2
 
     def __call__(self, grasp: Grasp, context: ScoringContext) -> float:
@@ -100,7 +99,8 @@ class TableClearance:
         clearance_m: how far above the support plane every gripper box corner must stay.
     """
 
-    def __init__(self, *, clearance_m: float = 0.003) -> None:
+    @checked("sampling.filters.table_clearance")
+    def __init__(self, *, clearance_m: Annotated[float, Range(-0.01, 0.1)] = 0.003) -> None:
         self.clearance_m = clearance_m
 
     def __call__(self, grasp: Grasp, context: ScoringContext) -> bool:

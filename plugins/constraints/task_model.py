@@ -55,6 +55,7 @@ from sklearn.exceptions import ConvergenceWarning
 from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import Keypoints3D, SurfaceCloud, TaskScores
+from taskgrasp_core.validation import checked
 from taskgrasp_plugins.constraints.keypoint_frames import (
     FRAME_EIGEN,
     FRAME_KINDS,
@@ -655,6 +656,7 @@ class SphericalGmmTaskModels:
     ``<class>/pour`` one, the pour model is used (Table I puts it in the tool-use column).
     """
 
+    @checked("constraints.task_model")
     def __init__(
         self,
         *,

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from taskgrasp_core.errors import InputError
+from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.types import RGBDView, SurfaceCloud
 
 Float = NDArray[np.float64]
@@ -111,3 +111,32 @@ def voxel_block_grid(voxel_size_m: float, block_count: int) -> Any:
         block_count=block_count,
         device=o3c.Device("CPU:0"),
     )
+
+
+# Memory of the voxel block grid above: 16^3 voxels x (1 + 1 + 3) float32 = 80 KiB per block.
+BLOCK_BYTES = 16**3 * 5 * 4
+GRID_BUDGET_BYTES = 2 * 1024**3  # what one trial's grid may take (several workers share RAM)
+MAX_BLOCKS = GRID_BUDGET_BYTES // BLOCK_BYTES  # 26214
+BLOCKS_WHY = f"80 KiB per block: {MAX_BLOCKS} blocks = {GRID_BUDGET_BYTES / 1e9:.1f} GB"
+# The masked pixels lie on the object on the tray (0.50 x 0.40 m floor): its seen surface is
+# at most about this area, which bounds the blocks a view can touch ("the crop").
+CROP_SURFACE_M2 = 0.25
+
+
+def check_grid_budget(voxel_size_m: float, trunc_voxel_multiplier: float) -> None:
+    """Refuse a voxel size and truncation band whose grid would outgrow the memory budget.
+
+    Open3D's block hash map grows past ``block_count`` as blocks are touched: the band
+    (2 x multiplier voxels thick) over the crop's surface needs about
+    ``CROP_SURFACE_M2 / (16 v)^2 x (1 + 2 m / 16)`` blocks.
+    """
+    block_m = 16 * voxel_size_m
+    blocks = CROP_SURFACE_M2 / block_m**2 * (1.0 + 2.0 * trunc_voxel_multiplier / 16.0)
+    if blocks > MAX_BLOCKS:
+        raise ConfigError(
+            f"fusion.voxel_size_m: {voxel_size_m:g} m with fusion.trunc_voxel_multiplier="
+            f"{trunc_voxel_multiplier:g} needs about {blocks:.0f} voxel blocks for a "
+            f"{CROP_SURFACE_M2:g} m^2 surface on the tray ({blocks * BLOCK_BYTES / 1e9:.1f} GB); "
+            f"expected at most {MAX_BLOCKS} ({GRID_BUDGET_BYTES / 1e9:.1f} GB): use larger voxels "
+            "or a narrower band"
+        )

@@ -30,15 +30,20 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
 
-from taskgrasp_core.errors import ConfigError, InputError
+from taskgrasp_core.errors import InputError
 from taskgrasp_core.geometry import invert
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import RGBDView, SurfaceCloud
+from taskgrasp_core.validation import Range, checked
 from taskgrasp_plugins.fusion.cloud_ops import (
+    BLOCKS_WHY,
+    MAX_BLOCKS,
+    check_grid_budget,
     make_cloud,
     orient_toward_cameras,
     voxel_block_grid,
@@ -109,36 +114,21 @@ class PsdfFusion:
             near-perfect pixels from making a voxel look exact (0: sensor variance only).
     """
 
+    @checked("fusion")
     def __init__(
         self,
         *,
-        voxel_size_m: float = 0.002,
-        trunc_voxel_multiplier: float = 6.0,
-        depth_max_m: float = 2.0,
-        weight_threshold: float = 1.0,
-        sample_spacing_m: float = 0.003,
-        k_variation: int = 16,
-        block_count: int = 1000,
-        sampling_std_voxels: float = 0.25,
+        voxel_size_m: Annotated[float, Range(0.0005, 0.05)] = 0.002,
+        trunc_voxel_multiplier: Annotated[float, Range(1.0, 32.0)] = 6.0,
+        depth_max_m: Annotated[float, Range(0.0, 10.0, low_open=True)] = 2.0,
+        weight_threshold: Annotated[float, Range(0.0, 1000.0)] = 1.0,
+        sample_spacing_m: Annotated[float, Range(0.0005, 0.05)] = 0.003,
+        # 1 or 2 neighbours give a degenerate covariance: every normal along one axis.
+        k_variation: Annotated[int, Range(3, 256)] = 16,
+        block_count: Annotated[int, Range(1, MAX_BLOCKS, why=BLOCKS_WHY)] = 1000,
+        sampling_std_voxels: Annotated[float, Range(0.0, 10.0)] = 0.25,
     ) -> None:
-        positive = {
-            "voxel_size_m": voxel_size_m,
-            "trunc_voxel_multiplier": trunc_voxel_multiplier,
-            "depth_max_m": depth_max_m,
-            "sample_spacing_m": sample_spacing_m,
-            "block_count": block_count,
-        }
-        for key, value in positive.items():
-            if value <= 0:
-                raise ConfigError(f"fusion.{key}: must be positive, got {value}")
-        for key, value in (
-            ("weight_threshold", weight_threshold),
-            ("sampling_std_voxels", sampling_std_voxels),
-        ):
-            if value < 0:
-                raise ConfigError(f"fusion.{key}: must be >= 0, got {value}")
-        if k_variation < 3:
-            raise ConfigError(f"fusion.k_variation: needs at least 3 neighbours, got {k_variation}")
+        check_grid_budget(voxel_size_m, trunc_voxel_multiplier)
         self.voxel_size_m = voxel_size_m
         self.trunc_voxel_multiplier = trunc_voxel_multiplier
         self.depth_max_m = depth_max_m

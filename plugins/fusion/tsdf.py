@@ -6,19 +6,27 @@ uncertainty factor of eq. 4 is 1. The probabilistic SDF (eq. 1) is the alternati
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
+from typing import Annotated
 
 import numpy as np
 
-from taskgrasp_core.errors import ConfigError, InputError
+from taskgrasp_core.errors import InputError
 from taskgrasp_core.geometry import invert
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import RGBDView, SurfaceCloud
+from taskgrasp_core.validation import Range, checked
 from taskgrasp_plugins.fusion.cloud_ops import (
+    BLOCKS_WHY,
+    MAX_BLOCKS,
+    check_grid_budget,
     make_cloud,
     orient_toward_cameras,
     voxel_block_grid,
 )
+
+log = logging.getLogger(__name__)
 
 
 class TsdfFusion:
@@ -37,21 +45,21 @@ class TsdfFusion:
             eq. 9 gives centimetres of error (0: keep every pixel).
     """
 
+    @checked("fusion")
     def __init__(
         self,
         *,
-        voxel_size_m: float = 0.002,
-        trunc_voxel_multiplier: float = 6.0,
-        depth_max_m: float = 2.0,
-        weight_threshold: float = 1.0,
-        sample_spacing_m: float = 0.003,
-        k_variation: int = 16,
-        block_count: int = 1000,
-        max_depth_std_m: float = 0.0,
+        voxel_size_m: Annotated[float, Range(0.0005, 0.05)] = 0.002,
+        trunc_voxel_multiplier: Annotated[float, Range(1.0, 32.0)] = 6.0,
+        depth_max_m: Annotated[float, Range(0.0, 10.0, low_open=True)] = 2.0,
+        weight_threshold: Annotated[float, Range(0.0, 1000.0)] = 1.0,
+        sample_spacing_m: Annotated[float, Range(0.0005, 0.05)] = 0.003,
+        # 1 or 2 neighbours give a degenerate covariance: every normal along one axis.
+        k_variation: Annotated[int, Range(3, 256)] = 16,
+        block_count: Annotated[int, Range(1, MAX_BLOCKS, why=BLOCKS_WHY)] = 1000,
+        max_depth_std_m: Annotated[float, Range(0.0, 1.0)] = 0.0,
     ) -> None:
-        for key, value in (("voxel_size_m", voxel_size_m), ("sample_spacing_m", sample_spacing_m)):
-            if value <= 0:
-                raise ConfigError(f"fusion.{key}: must be positive, got {value}")
+        check_grid_budget(voxel_size_m, trunc_voxel_multiplier)
         self.voxel_size_m = voxel_size_m
         self.trunc_voxel_multiplier = trunc_voxel_multiplier
         self.depth_max_m = depth_max_m
@@ -70,12 +78,16 @@ class TsdfFusion:
             raise InputError("fusion: no views to fuse")
         vbg = voxel_block_grid(self.voxel_size_m, self.block_count)
         integrated = 0
+        skipped: list[str] = []
         for view in views:
-            keep = view.mask
+            # Open3D raises "No block is touched" for a view whose every pixel lies beyond
+            # depth_max_m: such a view is skipped and named if no view is left.
+            keep = view.mask & (view.depth_m > 0) & (view.depth_m <= self.depth_max_m)
             if self.max_depth_std_m > 0:
                 keep = keep & (view.depth_var_m2 <= self.max_depth_std_m**2)
             depth = np.where(keep, view.depth_m, 0.0).astype(np.float32)
             if not np.any(depth > 0):
+                skipped.append(view.camera.name)
                 continue
             depth_img = o3d.t.geometry.Image(o3c.Tensor(depth))
             color_img = o3d.t.geometry.Image(o3c.Tensor(view.rgb.astype(np.float32) / 255.0))
@@ -97,7 +109,16 @@ class TsdfFusion:
             )
             integrated += 1
         if integrated == 0:
-            raise InputError("fusion: no view has object pixels with depth (empty masks?)")
+            raise InputError(
+                f"fusion: no view has object pixels with 0 < depth <= fusion.depth_max_m="
+                f"{self.depth_max_m:g} (empty masks, or the object beyond depth_max_m?); "
+                f"views skipped: {skipped}"
+            )
+        if skipped:
+            log.warning(
+                "fusion: %d of %d views skipped, no object pixels with 0 < depth <= "
+                "fusion.depth_max_m=%g: %s", len(skipped), len(views), self.depth_max_m, skipped
+            )  # fmt: skip
         pcd = vbg.extract_point_cloud(self.weight_threshold)
         if "positions" not in pcd.point or len(pcd.point.positions) == 0:
             raise InputError("fusion: the TSDF holds no surface (too few overlapping views?)")

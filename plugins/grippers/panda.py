@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 from numpy.typing import NDArray
 
 from taskgrasp_core.geometry import invert, make_pose, transform_points
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import Box, Grasp, GripperSpec, SurfaceCloud
+from taskgrasp_core.validation import Range, checked
 from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
 
 Float = NDArray[np.float64]
@@ -65,16 +68,18 @@ class PandaGripper:
         support_clearance_m: the height above the support plane the retreat aims for.
     """
 
+    @checked("gripper")
     def __init__(
         self,
         *,
-        max_force_n: float = 70.0,
-        contact_band_m: float = 0.002,
-        collision_margin_m: float = 0.002,
-        max_backoff_m: float = 0.02,
-        pregrasp_margin_m: float = 0.01,
-        max_retreat_m: float = 0.012,
-        support_clearance_m: float = 0.004,
+        # The Franka Hand's continuous force is 70 N (140 N peak).
+        max_force_n: Annotated[float, Range(0.0, 140.0, low_open=True)] = 70.0,
+        contact_band_m: Annotated[float, Range(0.0, 0.02, low_open=True)] = 0.002,
+        collision_margin_m: Annotated[float, Range(0.0, 0.02)] = 0.002,
+        max_backoff_m: Annotated[float, Range(0.0, 0.1)] = 0.02,
+        pregrasp_margin_m: Annotated[float, Range(0.0, 0.1)] = 0.01,
+        max_retreat_m: Annotated[float, Range(0.0, 0.1)] = 0.012,
+        support_clearance_m: Annotated[float, Range(0.0, 0.05)] = 0.004,
     ) -> None:
         self.spec = panda_gripper_spec(max_force_n)
         self.contact_band_m = contact_band_m

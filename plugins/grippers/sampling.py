@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import replace
+from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +22,7 @@ from taskgrasp_core.geometry import make_pose, rotation_about
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.protocols import GripperModel
 from taskgrasp_core.types import Generation, Grasp, ScoredGrasp, SurfaceCloud
+from taskgrasp_core.validation import Range, checked
 
 Float = NDArray[np.float64]
 WORLD_UP = np.array([0.0, 0.0, 1.0])
@@ -67,27 +69,24 @@ class SeedSampler:
         max_rounds: the most rounds of seeds (>= 1).
     """
 
+    @checked("sampling")
     def __init__(
         self,
         *,
-        n_seeds: int = 45,
-        rotations_deg: Sequence[float] = (0.0, 20.0, -20.0),
-        refine_iterations: int = 3,
-        refine_angle_deg: float = 15.0,
-        refine_offset_m: float = 0.005,
+        # Candidates per round are n_seeds x rotations, each closed and scored: bounded so a
+        # typo cannot hold a worker for hours.
+        n_seeds: Annotated[int, Range(1, 5000)] = 45,
+        rotations_deg: Annotated[Sequence[float], Range(-180.0, 180.0)] = (0.0, 20.0, -20.0),
+        refine_iterations: Annotated[int, Range(0, 20)] = 3,
+        refine_angle_deg: Annotated[float, Range(0.0, 90.0)] = 15.0,
+        refine_offset_m: Annotated[float, Range(0.0, 0.05)] = 0.005,
         seed_with_replacement: bool = False,
-        finger_clearance_m: float = 0.004,
-        min_accepted: int = 5,
-        max_rounds: int = 3,
+        finger_clearance_m: Annotated[float, Range(0.0, 0.05)] = 0.004,
+        min_accepted: Annotated[int, Range(0, 5000)] = 5,
+        max_rounds: Annotated[int, Range(1, 20)] = 3,
     ) -> None:
-        if n_seeds < 1:
-            raise ConfigError(f"sampling.n_seeds: expected >= 1, got {n_seeds}")
-        if refine_iterations < 0:
-            raise ConfigError(f"sampling.refine_iterations: expected >= 0, got {refine_iterations}")
-        if min_accepted < 0:
-            raise ConfigError(f"sampling.min_accepted: expected >= 0, got {min_accepted}")
-        if max_rounds < 1:
-            raise ConfigError(f"sampling.max_rounds: expected >= 1, got {max_rounds}")
+        if len(rotations_deg) == 0:
+            raise ConfigError("sampling.rotations_deg: expected at least one angle, got []")
         self.min_accepted = min_accepted
         self.max_rounds = max_rounds
         self.n_seeds = n_seeds

@@ -8,11 +8,14 @@ views and the class's keypoint schema only.
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 
-from taskgrasp_core.errors import ConfigError, InputError
+from taskgrasp_core.errors import InputError
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import Keypoints3D, KeypointSchema
+from taskgrasp_core.validation import UINT32_MAX, Range, checked
 
 
 class OracleKeypoints:
@@ -24,9 +27,13 @@ class OracleKeypoints:
         seed: seed of the noise.
     """
 
-    def __init__(self, *, noise_std_m: float = 0.0, seed: int = 0) -> None:
-        if noise_std_m < 0:
-            raise ConfigError(f"keypoints.noise_std_m: must be >= 0, got {noise_std_m}")
+    @checked("keypoints")
+    def __init__(
+        self,
+        *,
+        noise_std_m: Annotated[float, Range(0.0, 0.1)] = 0.0,
+        seed: Annotated[int, Range(0, UINT32_MAX)] = 0,
+    ) -> None:
         self.noise_std_m = noise_std_m
         self._rng = np.random.default_rng(seed)
 

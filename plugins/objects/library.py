@@ -98,6 +98,20 @@ def taskgrasp_register_objects() -> Mapping[str, Factory]:
 
 
 @hookimpl
+def taskgrasp_object_tasks(class_name: str) -> tuple[str, ...] | None:
+    """The tasks of the class's suitability table; ``tool_use`` too for a class that defines
+    only ``pour`` (judged as pour, as :func:`taskgrasp_judge_suitability` does)."""
+    from taskgrasp_plugins.objects.suitability import valid_tasks
+
+    tasks = valid_tasks(class_name)
+    if not tasks:
+        return None
+    if "pour" in tasks and "tool_use" not in tasks:
+        tasks = (*tasks, "tool_use")
+    return tasks
+
+
+@hookimpl
 def taskgrasp_judge_suitability(obj: ObjectModel, task: str, contacts_obj: Any) -> Any:
     """Judge from part labels; None for a class or task without a suitability table.
 

@@ -107,7 +107,9 @@ def test_plugin_setting_of_wrong_type(compose):
     cfg = compose("fusion.voxel_size_m=fine")
     settings = unpack(cfg)
     registry, _ = load_registry()
-    with pytest.raises(ConfigError, match=r"fusion\.voxel_size_m: expected float, got str"):
+    with pytest.raises(
+        ConfigError, match=r"fusion\.voxel_size_m: expected a finite number in .*, got 'fine'"
+    ):
         registry.create("fusion", "tsdf", settings.fusion.settings, "fusion")
 
 

@@ -45,7 +45,7 @@ def test_variance_combination_choices():
     lin = depth_variance_m2(d, th, DepthNoiseModel(combine="sum_of_errors"))
     assert sq == pytest.approx((e1**2 + e2**2) * 1e-6, rel=1e-4)
     assert lin == pytest.approx((e1 + e2) ** 2 * 1e-6, rel=1e-4)
-    with pytest.raises(ConfigError, match="sensor.combine"):
+    with pytest.raises(ConfigError, match="sim.depth_noise.combine"):
         DepthNoiseModel(combine="max")  # type: ignore[arg-type]
 
 

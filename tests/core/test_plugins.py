@@ -113,15 +113,20 @@ def test_registration_must_return_a_mapping():
 def test_check_settings_types():
     def factory(*, a: float = 1.0, b: int = 2, c: list[float] | None = None) -> None: ...
 
-    assert check_settings(factory, {"a": 3, "b": 4}, "x") == {"a": 3, "b": 4}
-    with pytest.raises(ConfigError, match=r"x\.b: expected int, got float"):
+    checked = check_settings(factory, {"a": 3, "b": 4}, "x")
+    assert checked == {"a": 3.0, "b": 4} and type(checked["a"]) is float  # int -> float
+    with pytest.raises(ConfigError, match=r"x\.b: expected an integer, got 1\.5"):
         check_settings(factory, {"b": 1.5}, "x")
     with pytest.raises(
         ConfigError, match=r"x\.d: unknown setting; valid settings: \['a', 'b', 'c'\]"
     ):
         check_settings(factory, {"d": 1}, "x")
-    with pytest.raises(ConfigError, match=r"x\.a: expected float, got bool"):
+    with pytest.raises(ConfigError, match=r"x\.a: expected a finite number, got True"):
         check_settings(factory, {"a": True}, "x")
+    with pytest.raises(ConfigError, match=r"x\.a: expected a finite number, got nan"):
+        check_settings(factory, {"a": float("nan")}, "x")
+    with pytest.raises(ConfigError, match=r"x\.c\[1\]: expected a finite number, got 'z'"):
+        check_settings(factory, {"c": [1.0, "z"]}, "x")
 
 
 def test_plugins_command_lists_hooks_and_sources(capsys):

@@ -24,6 +24,16 @@ def make_hourglass(**settings: Any) -> Any:
     return HourglassDetector(**settings)
 
 
+def _detector_class() -> type:
+    from taskgrasp_plugins.keypoints.hourglass.detector import HourglassDetector
+
+    return HourglassDetector
+
+
+# The registry checks the settings against the detector's signature without importing torch.
+make_hourglass.settings_of = _detector_class  # type: ignore[attr-defined]
+
+
 @hookimpl
 def taskgrasp_register_keypoint_detectors() -> dict[str, Any]:
     """The learned detector, as ``keypoints: {name: hourglass}``."""

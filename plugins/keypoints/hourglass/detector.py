@@ -6,12 +6,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from taskgrasp_core.errors import ConfigError, InputError
+from taskgrasp_core.errors import InputError
 from taskgrasp_core.types import Keypoints3D, KeypointSchema, RGBDView
+from taskgrasp_core.validation import Range, checked
 from taskgrasp_plugins.keypoints.hourglass import weights as wfile
 from taskgrasp_plugins.keypoints.hourglass.crop import Crop, cut, network_input, object_crop
 from taskgrasp_plugins.keypoints.hourglass.triangulate import (
@@ -57,34 +59,24 @@ class HourglassDetector:
             is reported missing.
     """
 
+    @checked("keypoints")
     def __init__(
         self,
         *,
         weights: str = "",
-        device: str = "cpu",
-        threads: int = 1,
-        peak_radius: int = 2,
-        min_confidence: float = 0.05,
-        min_views: int = 2,
-        reprojection_gate_px: float = 8.0,
-        depth_check_m: float = 0.04,
+        device: Literal["cpu", "cuda", "auto"] = "cpu",
+        threads: Annotated[int, Range(0, 256)] = 1,
+        peak_radius: Annotated[int, Range(0, 64)] = 2,
+        min_confidence: Annotated[float, Range(0.0, 1.0)] = 0.05,
+        # Triangulation needs two views.
+        min_views: Annotated[int, Range(2, 64)] = 2,
+        reprojection_gate_px: Annotated[float, Range(0.0, 1000.0, low_open=True)] = 8.0,
+        depth_check_m: Annotated[float, Range(0.0, 1.0, low_open=True)] = 0.04,
     ) -> None:
         import torch
 
         from taskgrasp_plugins.keypoints.hourglass.network import StackedHourglass
 
-        if device not in ("cpu", "cuda", "auto"):
-            raise ConfigError(f"keypoints.device: expected cpu, cuda or auto, got {device!r}")
-        if min_views < 2:
-            raise ConfigError(f"keypoints.min_views: triangulation needs >= 2, got {min_views}")
-        if not 0.0 <= min_confidence <= 1.0:
-            raise ConfigError(f"keypoints.min_confidence: expected in [0, 1], got {min_confidence}")
-        if reprojection_gate_px <= 0 or depth_check_m <= 0 or peak_radius < 0:
-            raise ConfigError(
-                "keypoints.reprojection_gate_px and keypoints.depth_check_m must be positive, "
-                f"keypoints.peak_radius >= 0; got {reprojection_gate_px}, {depth_check_m}, "
-                f"{peak_radius}"
-            )
         if threads > 0:
             torch.set_num_threads(int(threads))
         if device == "auto":
