@@ -80,7 +80,8 @@ def main(argv: Sequence[str] | None = None) -> None:
 
 
 def unknown_key_problem(args: Sequence[str]) -> str | None:
-    """For an override naming a key the schema lacks, a message listing the valid keys.
+    """For an override naming a key the schema lacks, a message listing the valid keys; for a
+    value of the wrong type for a typed key, a message naming the key.
 
     Hydra names the unknown key but not the valid ones. Sweeps and Hydra flags are left to
     Hydra (their values are not single overrides); any other composition error is Hydra's to
@@ -90,7 +91,7 @@ def unknown_key_problem(args: Sequence[str]) -> str | None:
         return None
     from hydra import compose, initialize_config_module
     from hydra.errors import ConfigCompositionException
-    from omegaconf.errors import ConfigAttributeError, ConfigKeyError
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError, ValidationError
 
     register_schemas()
     with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
@@ -99,6 +100,10 @@ def unknown_key_problem(args: Sequence[str]) -> str | None:
             return None
         except ConfigCompositionException as exc:
             cause = exc.__cause__
+            if isinstance(cause, ValidationError) and getattr(cause, "full_key", None):
+                # A value of the wrong type for a typed key: a config error (exit 2), not
+                # Hydra's exit 1 that reads like a failed trial.
+                return f"{cause.full_key}: {str(cause.msg).splitlines()[0]}"
             unknown = isinstance(cause, ConfigKeyError | ConfigAttributeError)
             if not unknown or not getattr(cause, "full_key", None):
                 return None

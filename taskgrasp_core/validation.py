@@ -176,12 +176,12 @@ def check_value(value: Any, hint: Any, key: str) -> Any:
         fixed = origin is tuple and Ellipsis not in args and len(args) > 0
         if fixed and len(value) != len(args):
             raise _fail(key, describe(hint), value)
-        items = [
-            check_value(v, args[i] if fixed else (args[0] if args else Any), f"{key}[{i}]")
-            for i, v in enumerate(value)
-        ]
-        for i, v in enumerate(items):
-            _ranged(v, ranges, f"{key}[{i}]", hint)
+        items = []
+        for i, v in enumerate(value):
+            elem = args[i] if fixed else (args[0] if args else Any)
+            if ranges:  # a range on a sequence bounds each element
+                elem = typing.Annotated[(elem, *ranges)]
+            items.append(check_value(v, elem, f"{key}[{i}]"))
         return tuple(items) if origin is tuple or origin is Sequence else items
     if origin is Mapping or origin is dict or base is dict or origin is typing.Mapping:
         if not isinstance(value, Mapping):

@@ -49,11 +49,11 @@ class TsdfFusion:
     def __init__(
         self,
         *,
-        voxel_size_m: Annotated[float, Range(0.0005, 0.05)] = 0.002,
+        voxel_size_m: Annotated[float, Range(0.0002, 0.05)] = 0.002,
         trunc_voxel_multiplier: Annotated[float, Range(1.0, 32.0)] = 6.0,
         depth_max_m: Annotated[float, Range(0.0, 10.0, low_open=True)] = 2.0,
         weight_threshold: Annotated[float, Range(0.0, 1000.0)] = 1.0,
-        sample_spacing_m: Annotated[float, Range(0.0005, 0.05)] = 0.003,
+        sample_spacing_m: Annotated[float, Range(0.0002, 0.05)] = 0.003,
         # 1 or 2 neighbours give a degenerate covariance: every normal along one axis.
         k_variation: Annotated[int, Range(3, 256)] = 16,
         block_count: Annotated[int, Range(1, MAX_BLOCKS, why=BLOCKS_WHY)] = 1000,
