@@ -27,12 +27,13 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from taskgrasp_core.errors import ConfigError
+from taskgrasp_core.validation import Range, check_fields
 
 log = logging.getLogger(__name__)
 Float = NDArray[np.float64]
@@ -154,12 +155,17 @@ class VhacdParams:
     (fraction of the volume); ``timeout_s``: wall-clock limit of the subprocess.
     """
 
-    resolution: int = 200000
-    concavity: float = 0.0001
-    depth: int = 20
-    max_vertices_per_hull: int = 32
-    min_volume_per_hull: float = 0.00001
-    timeout_s: float = 120.0
+    # V-HACD 2's documented ranges; the timeout keeps a stuck decomposition (a flat mesh once
+    # ran for 15 minutes) from holding a trial.
+    resolution: Annotated[int, Range(10000, 64000000)] = 200000
+    concavity: Annotated[float, Range(0.0, 1.0)] = 0.0001
+    depth: Annotated[int, Range(1, 32)] = 20
+    max_vertices_per_hull: Annotated[int, Range(4, 1024)] = 32
+    min_volume_per_hull: Annotated[float, Range(0.0, 0.01)] = 0.00001
+    timeout_s: Annotated[float, Range(0.0, 3600.0, low_open=True)] = 120.0
+
+    def __post_init__(self) -> None:
+        check_fields(self, "vhacd")
 
     def key(self) -> dict[str, Any]:
         """The settings that change the result (the timeout does not)."""

@@ -71,6 +71,10 @@ UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
 OFF_SURFACE_KEYPOINTS = {"cup": ("top",)}
 KEYPOINT_OFF_SURFACE_WARN_M = 0.005
 SUPPORT_BAND_M = 0.001  # vertices this close to the lowest point form the support
+# Largest dimension of an external object, metres: from a 5 mm part to what the tray
+# (0.50 x 0.40 m) and the Panda's reach can take, with room for long handles.
+MIN_SIZE_M, MAX_SIZE_M = 0.005, 1.0
+MIN_VOLUME_FRACTION = 1e-5  # enclosed volume / (bounding-box diagonal)^3: a 2 mm dustpan is 2e-3
 _YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: 10x faster
 
 
@@ -211,14 +215,10 @@ def load_spec(path: str | os.PathLike[str]) -> MeshSpec:
     vh = raw.get("vhacd") or {}
     fields = tuple(mesh_cache.VhacdParams.__dataclass_fields__)
     vh = regions.mapping(err, vh, "vhacd", fields)
-    vparams = {}
-    for k, v in vh.items():
-        if k in ("resolution", "depth", "max_vertices_per_hull"):
-            if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
-                raise err(f"vhacd.{k}: expected a positive integer, got {v!r}")
-            vparams[k] = v
-        else:
-            vparams[k] = regions.number(err, v, f"vhacd.{k}")
+    try:
+        vparams = mesh_cache.VhacdParams(**vh)
+    except ConfigError as exc:
+        raise err(str(exc)) from None
     n_slices = raw.get("slices", 10)
     if isinstance(n_slices, bool) or not isinstance(n_slices, int) or not 1 <= n_slices <= 200:
         raise err(f"slices: expected an integer in [1, 200], got {n_slices!r}")
@@ -255,7 +255,7 @@ def load_spec(path: str | os.PathLike[str]) -> MeshSpec:
         part_mass=part_mass,
         com=None if com is None else regions.vec(err, com, "com"),
         friction=regions.number(err, raw.get("friction", 0.5), "friction"),
-        vhacd=mesh_cache.VhacdParams(**vparams),
+        vhacd=vparams,
         slices=n_slices,
         cache_dir=cache_dir,
     )
@@ -557,6 +557,43 @@ def _warnings(
     return out
 
 
+def check_geometry(cfg: MeshSpec, V0: Float, F0: Int) -> None:
+    """Refuse a repaired mesh whose size (after ``units`` and ``scale``) no tray and hand can
+    take, or that encloses almost no volume (a flat sheet), naming the file and the numbers."""
+    s0 = cfg.units_m * cfg.scale
+    extent_m = np.ptp(V0, axis=0) * s0
+    size_m = float(extent_m.max())
+    where = f"mesh {cfg.mesh}"
+    if not MIN_SIZE_M <= size_m <= MAX_SIZE_M:
+        raise _err_for(cfg.spec)(
+            f"{where}: {size_m:g} m across (extent {np.round(extent_m, 6).tolist()} m with "
+            f"units: {cfg.units_m:g} m per unit and scale {cfg.scale:g}); expected "
+            f"{MIN_SIZE_M:g} to {MAX_SIZE_M:g} m: check units (m, cm, mm, in) and scale"
+        )
+    volume_m3 = abs(float(mg.signed_volume(V0, F0))) * s0**3
+    diag_m = float(np.linalg.norm(extent_m))
+    if volume_m3 < MIN_VOLUME_FRACTION * diag_m**3:
+        raise _err_for(cfg.spec)(
+            f"{where}: encloses {volume_m3:.3g} m^3, less than {MIN_VOLUME_FRACTION:g} of its "
+            f"size cubed ({diag_m:.3g} m): a flat or zero-thickness sheet has no mass or "
+            "collision volume; give the part a thickness"
+        )
+
+
+def check_keypoints_near(cfg: MeshSpec, V0: Float, off_mesh: Float, names: tuple[str, ...]) -> None:
+    """Refuse a keypoint farther outside the surface than the object is large (1000 m away
+    once loaded with a warning); nearer ones outside 5 mm stay warnings (:func:`_warnings`)."""
+    diag = float(np.linalg.norm(np.ptp(V0, axis=0)))
+    s0 = cfg.units_m * cfg.scale
+    for name, d in zip(names, off_mesh, strict=True):
+        if not d <= diag:  # NaN fails too
+            raise _err_for(cfg.spec)(
+                f"keypoints.{name}: {d * s0:.4g} m outside the surface of mesh {cfg.mesh.name}, "
+                f"more than the object's size ({diag * s0:.3g} m across); expected a point on "
+                "or near the mesh, in the mesh frame and mesh units"
+            )
+
+
 def auto_pose(cfg: MeshSpec, V0: Float, F0: Int, com_in: Float | None = None) -> Float:
     """``T_obj_in`` (4, 4) that ``pose_offset: auto`` applies after units, up axis and scale
     (:func:`frames.class_frame` on the repaired mesh ``V0, F0`` in file units; ``com_in`` is
@@ -595,6 +632,19 @@ def load(spec: str | os.PathLike[str], scale: float = 1.0, instance: str = "") -
         raise err(f"mesh: {exc}") from None
     V0, F0, src = a["vertices"], a["faces"], a["face_source"]
     note = str(a["note"])
+    # Size, volume and keypoints are checked here, before the collision step: V-HACD on a
+    # mesh in the wrong units or a flat sheet is what runs for minutes.
+    check_geometry(cfg, V0, F0)
+    kp_mesh = np.array([cfg.keypoints[k] for k in mod.KEYPOINT_NAMES])
+
+    def off_surface() -> dict[str, NDArray[Any]]:
+        tri = V0[F0]
+        d = _point_triangle_distance(kp_mesh, tri)
+        return {"outside": np.where(_inside(kp_mesh, tri), 0.0, d)}
+
+    key = mesh_cache.cache_key("keypoints", files.digest(cfg.mesh), mesh_io.MERGE_TOL, kp_mesh)
+    kp_off_mesh = mesh_cache.cached(folder, key, off_surface)["outside"]
+    check_keypoints_near(cfg, V0, kp_off_mesh, tuple(mod.KEYPOINT_NAMES))
     per_vertex = cfg.parts.labels_file is not None and cfg.parts.labels_per == "vertex"
     lab = regions.label_faces(
         err, int(a["n_raw_faces"]), _groups(a), cfg.parts, names, V0[F0].mean(1), src,
@@ -676,16 +726,7 @@ def load(spec: str | os.PathLike[str], scale: float = 1.0, instance: str = "") -
         inertia_obj=inertia,
         part_rgba=np.array([rgba.get(n, (0.6, 0.6, 0.6, 1.0)) for n in names]),
     )
-    # keypoints off the surface: geometry in the mesh frame (cached), scaled to metres
-    kp_mesh = np.array([cfg.keypoints[k] for k in mod.KEYPOINT_NAMES])
-
-    def off_surface() -> dict[str, NDArray[Any]]:
-        tri = V0[F0]
-        d = _point_triangle_distance(kp_mesh, tri)
-        return {"outside": np.where(_inside(kp_mesh, tri), 0.0, d)}
-
-    key = mesh_cache.cache_key("keypoints", files.digest(cfg.mesh), mesh_io.MERGE_TOL, kp_mesh)
-    kp_off = mesh_cache.cached(folder, key, off_surface)["outside"] * s
+    kp_off = kp_off_mesh * s  # keypoints off the surface, metres
     warnings = _warnings(cfg, model, dict(lab.caught), note, kp_off)
     T = np.eye(4)
     T[:3, :3] = s * R

@@ -70,7 +70,7 @@ def test_cache_folder_precedence_and_off(tmp_path, monkeypatch):
 
 def test_keys_cover_parameters():
     a = mesh_cache.cache_key("vhacd", "abc", mesh_cache.VhacdParams().key())
-    b = mesh_cache.cache_key("vhacd", "abc", mesh_cache.VhacdParams(resolution=1000).key())
+    b = mesh_cache.cache_key("vhacd", "abc", mesh_cache.VhacdParams(resolution=20000).key())
     c = mesh_cache.cache_key("vhacd", "abc", mesh_cache.VhacdParams(timeout_s=1).key())
     assert a != b and a == c  # the timeout does not change the result
     assert mesh_cache.cache_key("m", np.zeros(3)) != mesh_cache.cache_key("m", np.ones(3))
@@ -132,8 +132,13 @@ def test_vhacd_timeout_is_a_config_error(tmp_path, monkeypatch):
 
 
 def test_vhacd_parameters_are_checked(tmp_path):
-    with pytest.raises(ConfigError, match=r"vhacd.resolution: expected a positive integer"):
+    with pytest.raises(
+        ConfigError, match=r"spec\.yaml: vhacd\.resolution: expected an integer in \[10000, "
+    ):
         load(_spec(tmp_path, collision="decompose", vhacd={"resolution": 0.5}))
+    for key, bad in (("timeout_s", 0), ("timeout_s", float("nan")), ("depth", 100)):
+        with pytest.raises(ConfigError, match=rf"spec\.yaml: vhacd\.{key}: expected .* in "):
+            load(_spec(tmp_path, collision="decompose", vhacd={key: bad}))
     with pytest.raises(ConfigError, match=r"vhacd: unknown key\(s\) \['alpha'\]"):
         load(_spec(tmp_path, collision="decompose", vhacd={"alpha": 1}))
 
