@@ -104,6 +104,9 @@ class TaskConf:
 
 
 SEED_SOURCES = ("task", "uniform")
+# Root-level settings' valid values (the sections' are in their dataclasses).
+SEED_HINT = Annotated[int, Range(0, UINT32_MAX)]
+WEIGHTS_HINT = Mapping[str, Annotated[float, Range(0.0, 1000.0)]]
 
 
 @dataclass
@@ -354,7 +357,7 @@ def unpack(cfg: DictConfig) -> TrialSettings:
     criteria_settings = _plain(cfg.constraints.criteria, "constraints.criteria")
     weights = check_value(
         _plain(cfg.constraints.weights, "constraints.weights"),
-        Mapping[str, Annotated[float, Range(0.0, 1000.0)]],
+        WEIGHTS_HINT,
         "constraints.weights",
     )
     seeds = str(cfg.constraints.seeds)
@@ -380,7 +383,7 @@ def unpack(cfg: DictConfig) -> TrialSettings:
             "null; set a task model provider"
         )
     return TrialSettings(
-        seed=check_value(cfg.seed, Annotated[int, Range(0, UINT32_MAX)], "seed"),
+        seed=check_value(cfg.seed, SEED_HINT, "seed"),
         object=obj,
         task=check_value(cfg.task.name, str, "task.name"),
         also_judge=tuple(

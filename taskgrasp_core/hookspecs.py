@@ -158,7 +158,6 @@ def taskgrasp_object_tasks(class_name: str) -> Sequence[str] | None:
     """
 
 
-
 @hookspec(firstresult=True)
 def taskgrasp_judge_suitability(obj: ObjectModel, task: str, contacts_obj: Any) -> Any:
     """Judge whether finger contacts suit ``task``; called after execution.

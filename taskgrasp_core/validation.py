@@ -116,8 +116,9 @@ def describe(hint: Any) -> str:
         if origin is tuple and Ellipsis not in typing.get_args(base) and elems:
             return f"a list of {len(elems)} values, each {inner}{where}"
         return f"a list, each value {inner}{where}"
-    if origin is Mapping or origin is dict or base is dict:
-        return "a mapping"
+    if origin is Mapping or origin is dict or base is dict or origin is typing.Mapping:
+        args = typing.get_args(base)
+        return f"a mapping, each value {describe(args[1])}" if len(args) == 2 else "a mapping"
     return getattr(base, "__name__", str(base))
 
 
