@@ -146,9 +146,9 @@ def check_value(value: Any, hint: Any, key: str) -> Any:
         for option in options:
             try:
                 return _ranged(check_value(value, option, key), ranges, key, hint)
-            except ConfigError:
-                if len(options) == 1:
-                    raise
+            except ConfigError as exc:
+                if len(options) == 1 and not str(exc).startswith(f"{key}: "):
+                    raise  # an element's error (key[i], key.name) says more
         raise _fail(key, describe(hint), value)
     if base is float:
         if isinstance(value, bool) or not isinstance(value, int | float):

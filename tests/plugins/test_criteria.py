@@ -38,5 +38,9 @@ def test_no_uncertainty_gives_factor_one():
 
 
 def test_bad_c_max():
-    with pytest.raises(ConfigError, match="c_max_m2: must be positive or null"):
+    with pytest.raises(
+        ConfigError,
+        match=r"^constraints\.criteria\.surface_quality\.c_max_m2: expected a finite number in "
+        r"\(0, 1\] or null, got 0\.0",
+    ):
         SurfaceQuality(c_max_m2=0.0)
