@@ -33,7 +33,6 @@ from taskgrasp_core.geometry import (
     transform_points,
 )
 from taskgrasp_core.hookspecs import hookimpl
-from taskgrasp_core.sensor import DepthNoiseModel, apply_depth_noise
 from taskgrasp_core.types import (
     CameraSpec,
     ExecutionProtocol,
@@ -54,12 +53,21 @@ from taskgrasp_plugins.simulators.common import (
     FINGER_MAX_M,
     HAND_LINK,
     HOME_Q,
-    approach_opening_m,
-    check_object_placement,
-    hand_waypoints,
     headless_gl,
+)
+from taskgrasp_plugins.simulators.execution import (
+    CHECK_EVERY_S,
+    DIVERGED_QVEL,
+    IKResult,
+    approach_opening_m,
+    check_common_settings,
+    grip_force_n,
+    hand_waypoints,
+    ik_starts,
+    ik_with_restarts,
     interpolate_poses,
-    keypoints_at,
+    left_scene_reason,
+    settle_failure,
     stability_verdict,
 )
 from taskgrasp_plugins.simulators.mujoco_scene import (
@@ -71,6 +79,8 @@ from taskgrasp_plugins.simulators.mujoco_scene import (
     build_spec,
     compile_spec,
 )
+from taskgrasp_plugins.simulators.rendering import IdealRender, render_views
+from taskgrasp_plugins.simulators.scene import check_object_placement, keypoints_at
 
 Float = NDArray[np.float64]
 
@@ -87,13 +97,6 @@ class _UnreachableError(Exception):
 
 class _DivergedError(Exception):
     """Internal: the physics state became non-finite or MuJoCo flagged a bad state."""
-
-
-# An object centre of mass this far below the table top has gone through the support.
-LEFT_SCENE_DROP_M = 0.05
-# The state checks run after every this many steps (50 ms at 2 ms): a falling object is
-# caught within ~1.5 cm of free fall past the threshold, at < 1 % of the stepping cost.
-CHECK_EVERY_STEPS = 25
 
 
 def _rotvec(R: Float) -> Float:
@@ -158,24 +161,33 @@ class MujocoPandaBackend:
             )
         if cone not in ("elliptic", "pyramidal"):
             raise ConfigError(f"sim.cone: expected 'elliptic' or 'pyramidal', got {cone!r}")
-        for key, value in (("sim.arm_kp", arm_kp), ("sim.arm_kv", arm_kv), ("sim.park_q", park_q)):
+        for key, value in (("sim.arm_kp", arm_kp), ("sim.arm_kv", arm_kv)):
             if len(value) != 7:
                 raise ConfigError(f"{key}: expected 7 values (one per arm joint), got {value}")
-        if not timestep_s > 0:
-            raise ConfigError(f"sim.timestep_s: must be positive, got {timestep_s}")
         if len(pad_solimp) != 3 or not 0 < pad_solimp[0] <= pad_solimp[1] < 1:
             raise ConfigError(
                 f"sim.pad_solimp: expected (dmin, dmax, width_m) with 0 < dmin <= dmax < 1, got "
                 f"{pad_solimp}"
             )
-        if grip_force_n is not None and not grip_force_n > 0:
-            raise ConfigError(f"sim.grip_force_n: must be positive or null, got {grip_force_n}")
-        try:
-            self._noise = DepthNoiseModel(**dict(depth_noise or {}))
-        except TypeError as err:
-            raise ConfigError(
-                f"sim.depth_noise: {err}; valid keys are those of DepthNoiseModel"
-            ) from err
+        common = check_common_settings(
+            timestep_s=timestep_s,
+            solver_iterations=solver_iterations,
+            znear_m=znear_m,
+            zfar_m=zfar_m,
+            path_step_m=path_step_m,
+            ik_tolerance_m=ik_tolerance_m,
+            ik_tolerance_deg=ik_tolerance_deg,
+            ik_restarts=ik_restarts,
+            ik_damping=ik_damping,
+            settle_tolerance_rad=settle_tolerance_rad,
+            settle_time_s=settle_time_s,
+            park_q=park_q,
+            grip_force_n=grip_force_n,
+            max_reach_m=max_reach_m,
+            max_penetration_m=max_penetration_m,
+            depth_noise=depth_noise,
+        )
+        self._noise = common.noise
         self._settings = PhysicsSettings(
             timestep_s=float(timestep_s),
             integrator=integrator,
@@ -202,19 +214,19 @@ class MujocoPandaBackend:
             znear_m=float(znear_m),
             zfar_m=float(zfar_m),
         )
-        self._grip_force_n = grip_force_n
-        self._settle_time_s = float(settle_time_s)
-        self._park_q = np.asarray(park_q, dtype=np.float64)
-        self._max_reach_m = float(max_reach_m)
-        self._max_penetration_m = float(max_penetration_m)
-        self._ik_tol_m = float(ik_tolerance_m)
-        self._ik_tol_rad = math.radians(ik_tolerance_deg)
-        self._ik_restarts = int(ik_restarts)
-        self._ik_damping = float(ik_damping)
-        self._path_step_m = float(path_step_m)
+        self._grip_force_n = common.grip_force_n
+        self._settle_time_s = common.settle_time_s
+        self._park_q = np.asarray(common.park_q, dtype=np.float64)
+        self._max_reach_m = common.max_reach_m
+        self._max_penetration_m = common.max_penetration_m
+        self._ik_tol_m = common.ik_tolerance_m
+        self._ik_tol_rad = common.ik_tolerance_rad
+        self._ik_restarts = common.ik_restarts
+        self._ik_damping = common.ik_damping
+        self._path_step_m = common.path_step_m
         self._transit_speed = float(transit_speed_rad_s)
         self._transit_clearance_m = float(transit_clearance_m)
-        self._settle_tol_rad = float(settle_tolerance_rad)
+        self._settle_tol_rad = common.settle_tolerance_rad
         self._require_both = bool(require_both_fingers)
 
         headless_gl()
@@ -229,6 +241,7 @@ class MujocoPandaBackend:
         self._scene: SceneSpec | None = None
         self._rng = np.random.default_rng(0)
         self._rest_com_z_m = 0.0
+        self._check_every = 1
 
     # ----------------------------------------------------------------------------------------
     # Scene
@@ -246,6 +259,7 @@ class MujocoPandaBackend:
         self._scene = scene
         self._rng = np.random.default_rng(seed)
         self._index(self._model)
+        self._check_every = max(1, round(CHECK_EVERY_S / self._model.opt.timestep))
 
         d = self._data
         d.qpos[self._arm_qadr] = self._park_q
@@ -256,7 +270,7 @@ class MujocoPandaBackend:
         try:
             self._step(int(round(self._settle_time_s / self._model.opt.timestep)))
         except _DivergedError as err:
-            raise SimulationError(f"the scene diverged while settling: {err}") from err
+            raise settle_failure(str(err)) from err
         self._rest_com_z_m = float(d.xipos[self._obj_body][2])
         return SceneState(T_world_obj=self.object_pose(), support_z_m=scene.layout.support_z_m)
 
@@ -302,38 +316,37 @@ class MujocoPandaBackend:
     def render(self, cameras: Sequence[CameraSpec]) -> tuple[RGBDView, ...]:
         """RGB, noisy depth and object mask per camera, at the camera's exact intrinsics."""
         self._require_scene()
+        return render_views(cameras, self.render_ideal, self._noise, self._rng)
+
+    def render_ideal(self, cam: CameraSpec) -> IdealRender:
+        """RGB, noise-free depth along the optical axis (0 = no return) and object mask."""
+        self._require_scene()
         mj, m, d = self._mj, self._model, self._data
         option = mj.MjvOption()
         option.geomgroup[:] = [1, 1, 1, 0, 0, 0]
-        views = []
-        for cam in cameras:
-            intr = cam.intrinsics
-            w, h = intr.width_px, intr.height_px
-            self._check_intrinsics(cam)
-            renderer = self._renderer(w, h)
-            self._place_camera(cam)
+        intr = cam.intrinsics
+        w, h = intr.width_px, intr.height_px
+        self._check_intrinsics(cam)
+        renderer = self._renderer(w, h)
+        self._place_camera(cam)
 
-            renderer.update_scene(d, camera=self._cam, scene_option=option)
-            rgb = np.array(renderer.render(), dtype=np.uint8)
-            renderer.enable_depth_rendering()
-            renderer.update_scene(d, camera=self._cam, scene_option=option)
-            depth = np.array(renderer.render(), dtype=np.float64)
-            renderer.disable_depth_rendering()
-            renderer.enable_segmentation_rendering()
-            renderer.update_scene(d, camera=self._cam, scene_option=option)
-            seg = np.array(renderer.render())
-            renderer.disable_segmentation_rendering()
+        renderer.update_scene(d, camera=self._cam, scene_option=option)
+        rgb = np.array(renderer.render(), dtype=np.uint8)
+        renderer.enable_depth_rendering()
+        renderer.update_scene(d, camera=self._cam, scene_option=option)
+        depth = np.array(renderer.render(), dtype=np.float64)
+        renderer.disable_depth_rendering()
+        renderer.enable_segmentation_rendering()
+        renderer.update_scene(d, camera=self._cam, scene_option=option)
+        seg = np.array(renderer.render())
+        renderer.disable_segmentation_rendering()
 
-            far_m = m.vis.map.zfar * m.stat.extent
-            depth = np.where(depth >= 0.999 * far_m, 0.0, depth)
-            mask = (seg[..., 1] == int(mj.mjtObj.mjOBJ_GEOM)) & np.isin(
-                seg[..., 0], self._obj_visual_geoms
-            )
-            depth_m, var_m2 = apply_depth_noise(
-                depth, intr.fx_px, intr.fy_px, intr.cx_px, intr.cy_px, self._noise, self._rng
-            )
-            views.append(RGBDView(cam, rgb, depth_m, mask, var_m2))
-        return tuple(views)
+        far_m = m.vis.map.zfar * m.stat.extent
+        depth = np.where(depth >= 0.999 * far_m, 0.0, depth)
+        mask = (seg[..., 1] == int(mj.mjtObj.mjOBJ_GEOM)) & np.isin(
+            seg[..., 0], self._obj_visual_geoms
+        )
+        return rgb, depth, mask
 
     def segmentation(self, camera: CameraSpec) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """(geom id, body id) per pixel, -1 on background: for occlusion checks and debugging."""
@@ -448,8 +461,9 @@ class MujocoPandaBackend:
         b = self._hand_body
         return make_pose(s.xmat[b].reshape(3, 3), s.xpos[b])
 
-    def _ik_once(self, T_target: Float, q0: Float, iters: int) -> tuple[Float, float, float]:
-        """Damped least squares on the panda_hand frame from ``q0``, clipped to joint limits.
+    def _ik_once(self, T_target: Float, q0: Float, iters: int) -> IKResult:
+        """Damped least squares on the panda_hand frame from ``q0``, clipped to joint limits:
+        the single solve that ``execution.ik_with_restarts`` restarts.
 
         Returns the solution and its position (m) and orientation (rad) errors.
         """
@@ -477,27 +491,27 @@ class MujocoPandaBackend:
             if step > 0.3:
                 dq *= 0.3 / step
             q = np.clip(q + dq, lo, hi)
-        return q, err_p, err_r
+        return IKResult(q, err_p, err_r)
 
     def _ik(self, T_target: Float, q_seed: Float, iters: int = 150) -> Float:
         """IK with restarts: the seed first, then home, park and random configurations."""
-        rng = np.random.default_rng(12345)
-        seeds = [q_seed, np.asarray(HOME_Q), self._park_q]
         lo, hi = np.asarray(ARM_LOWER), np.asarray(ARM_UPPER)
-        seeds += [rng.uniform(lo, hi) for _ in range(max(0, self._ik_restarts - 3))]
-        best: tuple[float, Float, float, float] | None = None
-        for q0 in seeds:
-            q, ep, er = self._ik_once(T_target, np.asarray(q0, dtype=np.float64), iters)
-            if ep < self._ik_tol_m and er < self._ik_tol_rad:
-                return q
-            score = ep / self._ik_tol_m + er / self._ik_tol_rad
+        preferred = [lambda: q_seed, lambda: np.asarray(HOME_Q), lambda: self._park_q]
+        starts = ik_starts(preferred, max(self._ik_restarts, len(preferred)), lo, hi)
+        best: tuple[float, IKResult] | None = None
+        n = 0
+        for r in ik_with_restarts(lambda T, q0: self._ik_once(T, q0, iters), T_target, starts):
+            n += 1
+            if r.pos_err_m < self._ik_tol_m and r.rot_err_rad < self._ik_tol_rad:
+                return r.q
+            score = r.pos_err_m / self._ik_tol_m + r.rot_err_rad / self._ik_tol_rad
             if best is None or score < best[0]:
-                best = (score, q, ep, er)
+                best = (score, r)
         assert best is not None
         raise _UnreachableError(
             f"IK misses the hand pose at {np.round(T_target[:3, 3], 3).tolist()} by "
-            f"{best[2] * 1000:.1f} mm / {math.degrees(best[3]):.1f} deg after {len(seeds)} "
-            f"starts (tolerance {self._ik_tol_m * 1000:.0f} mm / "
+            f"{best[1].pos_err_m * 1000:.1f} mm / {math.degrees(best[1].rot_err_rad):.1f} deg "
+            f"after {n} starts (tolerance {self._ik_tol_m * 1000:.0f} mm / "
             f"{math.degrees(self._ik_tol_rad):.0f} deg)"
         )
 
@@ -539,7 +553,7 @@ class MujocoPandaBackend:
     ) -> ExecutionResult:
         m, d = self._model, self._data
         wp = hand_waypoints(grasp, gripper, protocol)
-        force_n = self._grip_force_n if self._grip_force_n is not None else gripper.max_force_n
+        force_n = grip_force_n(self._grip_force_n, gripper)
         m.actuator_forcerange[self._finger_act] = (-force_n, force_n)
         open_w = min(approach_opening_m(grasp, gripper), 2 * FINGER_MAX_M)
 
@@ -641,8 +655,9 @@ class MujocoPandaBackend:
         seg_m = float(np.linalg.norm(T_to[:3, 3] - T_from[:3, 3])) / max(1, len(poses))
         n_steps = max(1, int(round(seg_m / max(speed_m_s, 1e-6) / dt)))
         for T in poses:
-            q, ep, er = self._ik_once(T, q, 50)
-            if ep > self._ik_tol_m or er > self._ik_tol_rad:
+            r = self._ik_once(T, q, 50)
+            q = r.q
+            if r.pos_err_m > self._ik_tol_m or r.rot_err_rad > self._ik_tol_rad:
                 q = self._ik(T, q)
             d.ctrl[self._arm_act] = q
             self._step(n_steps)
@@ -698,10 +713,10 @@ class MujocoPandaBackend:
         return tuple(int(self._data.warning[int(k)].number) for k in kinds)
 
     def _step(self, n: int) -> None:
-        """Advance ``n`` steps, checking the state every :data:`CHECK_EVERY_STEPS` steps.
+        """Advance ``n`` steps, checking the state every :data:`CHECK_EVERY_S` of simulated time.
 
         Raises :class:`_DivergedError` on a non-finite or flagged state, a runaway velocity or
-        an object that left the scene, within ``CHECK_EVERY_STEPS`` steps of it happening (a
+        an object that left the scene, within ``CHECK_EVERY_S`` of it happening (a
         10 s hold is one call; checked only at its end, a fallen object was reported tens of
         metres below the table).
         """
@@ -712,7 +727,7 @@ class MujocoPandaBackend:
             raise _DivergedError(f"non-finite state at t = {d.time:.3f} s")
         done = 0
         while done < n:
-            k = min(CHECK_EVERY_STEPS, n - done)
+            k = min(self._check_every, n - done)
             self._mj.mj_step(m, d, nstep=k)
             done += k
             self._check_state()
@@ -730,16 +745,14 @@ class MujocoPandaBackend:
         if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             raise _DivergedError(f"non-finite state at t = {d.time:.3f} s")
         if self._has_object and self._scene is not None:
-            z_m = float(d.xipos[self._obj_body][2])
-            floor_m = self._scene.layout.table_top_z_m - LEFT_SCENE_DROP_M
-            if not (math.isfinite(z_m) and z_m > floor_m):
-                raise _DivergedError(
-                    f"object left the scene: its centre of mass is at z = {z_m:.3f} m, more "
-                    f"than {LEFT_SCENE_DROP_M:.2f} m below the table top, at t = {d.time:.3f} s"
-                )
+            why = left_scene_reason(float(d.xipos[self._obj_body][2]), self._scene.layout, d.time)
+            if why:
+                raise _DivergedError(why)
         vmax = float(np.max(np.abs(d.qvel)))
-        if vmax > 1e3:
-            raise _DivergedError(f"velocity {vmax:.0f} exceeds 1000 at t = {d.time:.3f} s")
+        if vmax > DIVERGED_QVEL:
+            raise _DivergedError(
+                f"velocity {vmax:.0f} exceeds {DIVERGED_QVEL:.0f} at t = {d.time:.3f} s"
+            )
 
     # ----------------------------------------------------------------------------------------
     # Lifetime

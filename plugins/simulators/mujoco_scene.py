@@ -36,6 +36,7 @@ from taskgrasp_plugins.simulators.common import (
     FINGER_MAX_M,
     panda_urdf_path,
 )
+from taskgrasp_plugins.simulators.scene import environment_boxes
 
 ENV_BIT = 1
 ARM_BIT = 2
@@ -48,11 +49,6 @@ GROUP_ROBOT_VISUAL = 1
 GROUP_OBJECT_VISUAL = 2
 GROUP_COLLISION = 3
 
-TABLE_THICKNESS_M = 0.05
-# The tray floor's collision box reaches from the support down through the table, so it is
-# at least this thick whatever ``tray_floor_height_m`` is: an object rammed 5 mm into a 1 cm
-# slab was pushed out through its bottom (the shorter way out) and fell through the table.
-TRAY_FLOOR_MIN_THICKNESS_M = TABLE_THICKNESS_M + 0.01
 RENDER_CAMERA = "render_cam"
 OBJECT_BODY = "object"
 FINGER_BODIES: tuple[str, str] = ("panda_leftfinger", "panda_rightfinger")
@@ -66,9 +62,6 @@ INTEGRATORS = {
     "implicit": lambda mj: mj.mjtIntegrator.mjINT_IMPLICIT,
     "rk4": lambda mj: mj.mjtIntegrator.mjINT_RK4,
 }
-
-TABLE_RGBA = (0.62, 0.50, 0.38, 1.0)
-TRAY_RGBA = (0.55, 0.55, 0.57, 1.0)
 
 
 @dataclass(frozen=True)
@@ -164,6 +157,16 @@ def _add_robot(spec: Any, mujoco: Any, settings: PhysicsSettings, base_z_m: floa
         act.forcerange = [-ARM_EFFORT_NM[i], ARM_EFFORT_NM[i]]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
+    _add_panda_fingers(spec, mujoco, settings)
+
+
+def _add_panda_fingers(spec: Any, mujoco: Any, settings: PhysicsSettings) -> None:
+    """The Panda hand's fingers: mimic coupling, width tendon and its force-limited actuator.
+
+    The one place of the MuJoCo model that knows the Panda's two prismatic fingers (with
+    :data:`FINGER_BODIES` and :data:`FINGER_TENDON`); a hand mounted from a description
+    replaces this function.
+    """
     # The URDF's mimic joint: finger 2 follows finger 1. One position actuator drives the
     # opening width q1 + q2 through a fixed tendon, so its force (clamped to the grip force)
     # is the force each pad presses with.
@@ -215,49 +218,11 @@ def _box(
 
 
 def _add_environment(spec: Any, mujoco: Any, layout: SceneLayout, friction: float) -> None:
-    """Table (top at ``table_top_z_m``) and the tray: a floor and four walls.
-
-    Choice: ``tray_wall_height_m`` is the tray's total height above the table (the walls stand
-    on the table around the floor), so the usable depth is wall height minus floor height.
-    """
+    """Table and tray (:func:`~taskgrasp_plugins.simulators.scene.environment_boxes`, the same
+    boxes and colours as in PyBullet), the lights and the render camera."""
     wb = spec.worldbody
-    z0 = layout.table_top_z_m
-    tx, ty = layout.table_center_xy_m
-    sx, sy = layout.table_size_m
-    _box(
-        wb,
-        mujoco,
-        "table",
-        (tx, ty, z0 - TABLE_THICKNESS_M / 2),
-        (sx / 2, sy / 2, TABLE_THICKNESS_M / 2),
-        TABLE_RGBA,
-        friction,
-    )
-    cx, cy = layout.tray_center_xy_m
-    lx, ly = layout.tray_size_m
-    t = layout.tray_wall_thickness_m
-    hf = layout.tray_floor_height_m
-    hw = max(layout.tray_wall_height_m, hf)
-    # The floor box's top is the support; it reaches down into the table (see
-    # TRAY_FLOOR_MIN_THICKNESS_M), hidden there, so deep penetration is resolved upwards.
-    hb = max(hf, TRAY_FLOOR_MIN_THICKNESS_M)
-    _box(
-        wb,
-        mujoco,
-        "tray_floor",
-        (cx, cy, z0 + hf - hb / 2),
-        (lx / 2, ly / 2, hb / 2),
-        TRAY_RGBA,
-        friction,
-    )
-    walls = {
-        "tray_wall_xp": ((cx + lx / 2 - t / 2, cy), (t / 2, ly / 2)),
-        "tray_wall_xn": ((cx - lx / 2 + t / 2, cy), (t / 2, ly / 2)),
-        "tray_wall_yp": ((cx, cy + ly / 2 - t / 2), (lx / 2 - t, t / 2)),
-        "tray_wall_yn": ((cx, cy - ly / 2 + t / 2), (lx / 2 - t, t / 2)),
-    }
-    for name, ((wx, wy), (hx, hy)) in walls.items():
-        _box(wb, mujoco, name, (wx, wy, z0 + hw / 2), (hx, hy, hw / 2), TRAY_RGBA, friction)
+    for box in environment_boxes(layout):
+        _box(wb, mujoco, box.name, box.center_world_m, box.half_extents_m, box.rgba, friction)
 
     for pos, direction, diffuse in (
         ((0.5, 0.0, 2.0), (0.0, 0.0, -1.0), 0.6),

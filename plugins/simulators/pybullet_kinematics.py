@@ -16,13 +16,13 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from taskgrasp_core.errors import SimulationError
+from taskgrasp_plugins.simulators.execution import IKResult
 
 Float = NDArray[np.float64]
 
@@ -85,18 +85,6 @@ def pose_error(T: Float, T_target: Float) -> tuple[Float, float, float]:
     """6-vector error (world frame: position, rotation vector) and its two norms."""
     e = np.concatenate([T_target[:3, 3] - T[:3, 3], rotvec(T_target[:3, :3] @ T[:3, :3].T)])
     return e, float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
-
-
-@dataclass(frozen=True)
-class IKResult:
-    """A joint solution and the hand-pose error it leaves (m, rad)."""
-
-    q: Float
-    pos_err_m: float
-    rot_err_rad: float
-
-    def within(self, tol_m: float, tol_rad: float) -> bool:
-        return self.pos_err_m <= tol_m and self.rot_err_rad <= tol_rad
 
 
 class PandaChain:

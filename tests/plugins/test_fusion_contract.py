@@ -1,9 +1,11 @@
 """Fusion contract, run against every fusion backend, and the pSDF's own behaviour (eq. 1).
 
-The contract: analytic views of a sphere give its surface at the right radius with outward
-normals; empty input is rejected with an InputError; the cloud's arrays have the documented
-shapes, dtypes and ranges; the shipped config file builds the plugin. The pSDF tests check
-eq. 1 on single voxels by hand and that the fused variance ``c`` follows the sensor variance.
+The backends are the plugin registry's ``fusion`` plugins (a registered plugin whose module
+is missing fails ``test_every_registered_plugin_imports``, it is not skipped). The contract:
+analytic views of a sphere give its surface at the right radius with outward normals; empty
+input is rejected with an InputError; the cloud's arrays have the documented shapes, dtypes
+and ranges; the shipped config file builds the plugin. The pSDF tests check eq. 1 on single
+voxels by hand and that the fused variance ``c`` follows the sensor variance.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from importlib import resources
 import numpy as np
 import pytest
 import yaml
+from plugin_params import check_plugins_import, registered
 from scipy.stats import spearmanr
 from synthetic import sphere_view, sphere_views
 
@@ -24,7 +27,13 @@ from taskgrasp_core.sensor import DepthNoiseModel, apply_depth_noise
 from taskgrasp_core.types import CameraIntrinsics, CameraSpec, RGBDView, SceneLayout
 from taskgrasp_plugins.fusion.psdf import PsdfFusion, gaussian_update
 
-FUSIONS = ["tsdf", "psdf"]
+FUSIONS = registered("fusion")
+
+
+def test_every_registered_plugin_imports():
+    """A registered plugin whose module is missing or broken fails here (it is not skipped)."""
+    check_plugins_import()
+    assert {"tsdf", "psdf"} <= set(FUSIONS), FUSIONS
 
 
 @pytest.fixture(scope="module")

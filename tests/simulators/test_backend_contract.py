@@ -1,15 +1,16 @@
 """One contract suite for every simulator backend (STYLE.md, convention 8).
 
-Each backend is discovered through its plugin hook module and must pass the same tests on a
-synthetic 3 x 12 x 4 cm box made here; cross-engine tests compare the two physics engines
-directly (kinematics, rendered depth, resting pose), so a disagreement names both numbers.
-A backend whose module does not exist yet is skipped with the reason.
+The list of backends is the plugin registry's (every ``simulators`` plugin of the
+``taskgrasp`` entry-point group); each must pass the same tests on a synthetic 3 x 12 x 4 cm
+box made here; cross-engine tests compare every pair of registered engines directly
+(kinematics, rendered depth, resting pose), so a disagreement names both numbers. A registered
+backend whose module is missing fails the suite (``test_every_registered_plugin_imports``).
 """
 
 from __future__ import annotations
 
-import importlib
 import inspect
+import itertools
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import replace
@@ -19,9 +20,10 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from plugin_params import check_plugins_import, registry_and_failures
 
 from taskgrasp_core.cameras import CameraRig
-from taskgrasp_core.errors import UnreachableError
+from taskgrasp_core.errors import PluginError, SimulationError, UnreachableError
 from taskgrasp_core.geometry import (
     invert,
     make_pose,
@@ -40,10 +42,9 @@ from taskgrasp_core.types import (
 from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
 from taskgrasp_plugins.simulators.common import ARM_LOWER, ARM_UPPER, HOME_Q
 
-BACKENDS: dict[str, tuple[str, str]] = {
-    "pybullet": ("taskgrasp_plugins.simulators.pybullet_panda", "PybulletPandaBackend"),
-    "mujoco": ("taskgrasp_plugins.simulators.mujoco_panda", "MujocoPandaBackend"),
-}
+REGISTRY, _ = registry_and_failures()
+BACKENDS: list[str] = REGISTRY.names("simulators")
+PAIRS: list[tuple[str, str]] = list(itertools.combinations(BACKENDS, 2))
 CONF_SIM = Path(__file__).resolve().parents[2] / "conf" / "sim"
 BOX_SIZE_M = (0.03, 0.12, 0.04)
 BOX_MASS_KG = 0.15
@@ -57,17 +58,14 @@ R_TOP_DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 
 def _factory(name: str) -> Callable[..., Any]:
-    """The backend class registered by the plugin module's hook, or skip if it is missing."""
-    module_name, _ = BACKENDS[name]
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as err:
-        if err.name == module_name:
-            pytest.skip(f"{module_name} does not exist yet (backend {name!r} not written)")
-        raise
-    registered = module.taskgrasp_register_simulators()
-    assert name in registered, f"{module_name} registers {sorted(registered)}, not {name!r}"
-    return registered[name]
+    """The backend class the registry holds under ``name``."""
+    return REGISTRY.factory("simulators", name, "sim.name")
+
+
+def test_every_registered_plugin_imports() -> None:
+    """A registered plugin whose module is missing or broken fails here (it is not skipped)."""
+    check_plugins_import()
+    assert {"mujoco", "pybullet"} <= set(BACKENDS), BACKENDS
 
 
 def box_object(mu: float = 0.8) -> ObjectModel:
@@ -124,14 +122,14 @@ def top_down_grasp(T_world_obj: np.ndarray, offset_obj: tuple[float, float] = (0
     return Grasp(make_pose(R, p), BOX_SIZE_M[0], empty, empty, empty)
 
 
-@pytest.fixture(params=sorted(BACKENDS))
+@pytest.fixture(params=BACKENDS)
 def backend_name(request: pytest.FixtureRequest) -> str:
     return str(request.param)
 
 
 @pytest.fixture
 def make_backend() -> Iterator[Callable[..., SimulatorBackend]]:
-    """Build backends by name (skipping missing ones); every one is closed afterwards."""
+    """Build backends by name; every one is closed afterwards."""
     made: list[SimulatorBackend] = []
 
     def make(name: str, **settings: Any) -> SimulatorBackend:
@@ -147,25 +145,15 @@ def make_backend() -> Iterator[Callable[..., SimulatorBackend]]:
 
 @pytest.fixture(scope="module")
 def settled() -> Iterator[dict[str, tuple[SimulatorBackend, np.ndarray]]]:
-    """Both backends with the box settled (shared by the read-only tests), by name."""
+    """Every registered backend with the box settled (shared by the read-only tests)."""
     out: dict[str, tuple[SimulatorBackend, np.ndarray]] = {}
-    for name in sorted(BACKENDS):
-        try:
-            module = importlib.import_module(BACKENDS[name][0])
-        except ModuleNotFoundError:
-            continue
-        b = module.taskgrasp_register_simulators()[name](depth_noise=NO_NOISE)
+    for name in BACKENDS:
+        b = _factory(name)(depth_noise=NO_NOISE)
         state = b.reset(box_scene(), seed=0)
         out[name] = (b, state.T_world_obj)
     yield out
     for b, _ in out.values():
         b.close()
-
-
-def _need(settled: dict[str, Any], *names: str) -> None:
-    for n in names:
-        if n not in settled:
-            pytest.skip(f"{BACKENDS[n][0]} does not exist yet (backend {n!r} not written)")
 
 
 # ------------------------------------------------------------------------------------------
@@ -200,27 +188,28 @@ def test_backend_satisfies_protocol_and_config(backend_name: str) -> None:
 # ------------------------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize(("name_a", "name_b"), PAIRS)
 def test_forward_kinematics_agree_between_engines(
-    make_backend: Callable[..., SimulatorBackend],
+    make_backend: Callable[..., SimulatorBackend], name_a: str, name_b: str
 ) -> None:
     """Same joint angles give the same T_world_hand within 1 mm and 0.5 deg."""
-    pb, mj = make_backend("pybullet"), make_backend("mujoco")
+    a, b = make_backend(name_a), make_backend(name_b)
     rng = np.random.default_rng(7)
     configs = [np.array(HOME_Q)] + [rng.uniform(ARM_LOWER, ARM_UPPER) for _ in range(5)]
     for q in configs:
-        A, B = pb.hand_pose(q), mj.hand_pose(q)
+        A, B = a.hand_pose(q), b.hand_pose(q)
         assert np.linalg.norm(A[:3, 3] - B[:3, 3]) < 1e-3, q
         assert math.degrees(rotation_angle_rad(A, B)) < 0.5, q
     # HOME_Q is documented as "hand above the tray, pointing down".
-    T_home = pb.hand_pose(HOME_Q)
-    assert T_home[2, 2] < -0.99 and 0.3 < T_home[0, 3] < 0.6
+    for backend in (a, b):
+        T_home = backend.hand_pose(HOME_Q)
+        assert T_home[2, 2] < -0.99 and 0.3 < T_home[0, 3] < 0.6
 
 
 def test_rendered_depth_lies_on_the_box(
     settled: dict[str, tuple[SimulatorBackend, np.ndarray]], backend_name: str
 ) -> None:
     """Back-projected object pixels lie on the box surface (noise off) in every rig view."""
-    _need(settled, backend_name)
     b, _ = settled[backend_name]
     T_world_obj = b.object_pose()
     views = b.render(CameraRig().cameras(LAYOUT))
@@ -239,15 +228,15 @@ def test_rendered_depth_lies_on_the_box(
         assert floor.sum() > 1000
 
 
+@pytest.mark.parametrize(("name_a", "name_b"), PAIRS)
 def test_rendered_depth_agrees_between_engines(
-    settled: dict[str, tuple[SimulatorBackend, np.ndarray]],
+    settled: dict[str, tuple[SimulatorBackend, np.ndarray]], name_a: str, name_b: str
 ) -> None:
-    """The two engines' depth images of the settled box agree on the object's pixels."""
-    _need(settled, "pybullet", "mujoco")
+    """Two engines' depth images of the settled box agree on the object's pixels."""
     cams = CameraRig(width_px=320, height_px=180).cameras(LAYOUT)
-    pb_views = settled["pybullet"][0].render(cams)
-    mj_views = settled["mujoco"][0].render(cams)
-    for a, c in zip(pb_views, mj_views, strict=True):
+    a_views = settled[name_a][0].render(cams)
+    b_views = settled[name_b][0].render(cams)
+    for a, c in zip(a_views, b_views, strict=True):
         both = a.mask & c.mask & (a.depth_m > 0) & (c.depth_m > 0)
         iou = both.sum() / max(1, (a.mask | c.mask).sum())
         assert iou > 0.85, f"{a.camera.name}: mask IoU {iou:.2f}"
@@ -255,17 +244,17 @@ def test_rendered_depth_agrees_between_engines(
         assert np.median(diff) < 3e-3, f"{a.camera.name}: median {np.median(diff) * 1e3:.1f} mm"
 
 
+@pytest.mark.parametrize(("name_a", "name_b"), PAIRS)
 def test_box_settles_at_the_same_pose(
-    settled: dict[str, tuple[SimulatorBackend, np.ndarray]],
+    settled: dict[str, tuple[SimulatorBackend, np.ndarray]], name_a: str, name_b: str
 ) -> None:
     """Each engine rests the box on the tray floor; both within a few mm of each other."""
-    _need(settled, "pybullet", "mujoco")
-    poses = {n: T for n, (_, T) in settled.items()}
+    poses = {n: settled[n][1] for n in (name_a, name_b)}
     for name, T in poses.items():
         bottom_z = transform_points(T, box_object().collision_hulls[0])[:, 2].min()
         assert abs(bottom_z - LAYOUT.support_z_m) < 2e-3, f"{name}: bottom at {bottom_z:.4f}"
         assert T[2, 2] > 0.999, f"{name}: box tipped"
-    A, B = poses["pybullet"], poses["mujoco"]
+    A, B = poses[name_a], poses[name_b]
     assert np.linalg.norm(A[:3, 3] - B[:3, 3]) < 3e-3
     assert math.degrees(rotation_angle_rad(A, B)) < 1.0
 
@@ -273,7 +262,6 @@ def test_box_settles_at_the_same_pose(
 def test_keypoints_follow_the_object(
     settled: dict[str, tuple[SimulatorBackend, np.ndarray]], backend_name: str
 ) -> None:
-    _need(settled, backend_name)
     b, _ = settled[backend_name]
     kp = b.keypoints_world()
     assert kp.names == ("end_a", "end_b")
@@ -361,8 +349,13 @@ def test_unreachable_grasp_fails_with_reason(
 def test_diverging_simulation_fails_with_reason(
     make_backend: Callable[..., SimulatorBackend], backend_name: str
 ) -> None:
-    """A feather-light box squeezed with 1e8 N at 20 Hz steps blows up: failed, not raised."""
-    b = make_backend(backend_name, timestep_s=0.05)
+    """A feather-light box squeezed with 1e8 N at 20 Hz steps blows up: failed, not raised.
+
+    No settling: at 20 Hz the light box sinks through the tray while settling, which ``reset``
+    reports (``test_object_leaving_the_scene_while_settling_raises``); here the blow-up has to
+    come from the squeeze.
+    """
+    b = make_backend(backend_name, timestep_s=0.05, settle_time_s=0.0)
     light = replace(
         box_object(), mass_kg=1e-6, inertia_obj=box_object().inertia_obj * (1e-6 / BOX_MASS_KG)
     )
@@ -370,3 +363,35 @@ def test_diverging_simulation_fails_with_reason(
     res = b.execute(top_down_grasp(T), replace(panda_gripper_spec(), max_force_n=1e8), PROTOCOL)
     assert res.failed and not res.stable, res.reason
     assert res.reason.startswith("diverged"), res.reason
+
+
+def test_object_leaving_the_scene_while_settling_raises(
+    make_backend: Callable[..., SimulatorBackend], backend_name: str
+) -> None:
+    """A box set down beyond the table's edge falls off it while settling: every engine stops
+    with the same clear reason, instead of reporting a scene with no object in view."""
+    layout = replace(LAYOUT, table_size_m=(1.6, 0.6))  # table edge at y = 0.3 m
+    T = make_pose(np.eye(3), (0.5, 0.4, layout.table_top_z_m + 0.001))
+    b = make_backend(backend_name)
+    with pytest.raises(SimulationError, match="settling: object left the scene: its centre"):
+        b.reset(SceneSpec(layout, box_object(), T), seed=0)
+
+
+def test_registry_check_fails_for_a_registered_plugin_whose_module_is_missing(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The suite's plugin list is the registry's; a registered module that is missing is an
+    error naming it, never a skip."""
+    from importlib import metadata
+
+    import taskgrasp_core.plugins as plugins
+
+    ghost = metadata.EntryPoint(
+        "simulators_ghost", "taskgrasp_plugins.simulators.ghost_engine", "taskgrasp"
+    )
+    real = plugins._entry_points()
+    monkeypatch.setattr(plugins, "_entry_points", lambda: sorted([*real, ghost], key=str))
+    with pytest.raises(PluginError, match="simulators_ghost.*ghost_engine"):
+        check_plugins_import()
+    registry, failures = registry_and_failures()
+    assert set(registry.names("simulators")) == set(BACKENDS) and len(failures) == 1
