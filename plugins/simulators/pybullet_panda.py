@@ -211,9 +211,10 @@ class PybulletPandaBackend:
         return self._robot
 
     def close(self) -> None:
-        """Disconnect the client; safe to call twice."""
-        if self._client is not None:
-            self._client.close()
+        """Disconnect the client; safe to call twice (and after a failed constructor)."""
+        client = getattr(self, "_client", None)
+        if client is not None:
+            client.close()
 
     def __del__(self) -> None:
         self.close()
