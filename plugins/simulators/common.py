@@ -25,8 +25,8 @@ ARM_LOWER: tuple[float, ...] = (-2.9671, -1.8326, -2.9671, -3.1416, -2.9671, -0.
 ARM_UPPER: tuple[float, ...] = (2.9671, 1.8326, 2.9671, 0.0, 2.9671, 3.8223, 2.9671)
 
 # The Panda hand (two prismatic fingers, mimic-coupled in the URDF). Every engine-specific use
-# of these sits in one place per engine: ``mujoco_scene._add_panda_fingers`` with
-# ``mujoco_panda.MujocoPandaBackend``'s finger section, and ``pybullet_robot.PybulletPanda``.
+# of these sits in one place per engine: ``mujoco_hand`` and the hand section of
+# ``pybullet_robot.PybulletPanda``.
 FINGER_JOINTS: tuple[str, str] = ("panda_finger_joint1", "panda_finger_joint2")
 FINGER_MAX_M = 0.04  # each finger; 0.08 m opening
 

@@ -27,7 +27,6 @@ from scipy.spatial.transform import Rotation
 
 from taskgrasp_core.errors import ConfigError, InputError, SimulationError
 from taskgrasp_core.geometry import (
-    invert,
     make_pose,
     quat_wxyz_from_matrix,
     transform_points,
@@ -49,8 +48,6 @@ from taskgrasp_plugins.simulators.common import (
     ARM_JOINTS,
     ARM_LOWER,
     ARM_UPPER,
-    FINGER_JOINTS,
-    FINGER_MAX_M,
     HAND_LINK,
     HOME_Q,
     headless_gl,
@@ -70,8 +67,12 @@ from taskgrasp_plugins.simulators.execution import (
     settle_failure,
     stability_verdict,
 )
+from taskgrasp_plugins.simulators.mujoco_hand import (
+    FINGERTIP_REACH_M,
+    MAX_WIDTH_M,
+    MujocoPandaFingers,
+)
 from taskgrasp_plugins.simulators.mujoco_scene import (
-    FINGER_BODIES,
     INTEGRATORS,
     OBJECT_BODY,
     RENDER_CAMERA,
@@ -263,9 +264,8 @@ class MujocoPandaBackend:
 
         d = self._data
         d.qpos[self._arm_qadr] = self._park_q
-        d.qpos[self._finger_qadr] = FINGER_MAX_M
         d.ctrl[self._arm_act] = self._park_q
-        d.ctrl[self._finger_act] = 2 * FINGER_MAX_M
+        self._fingers.open_fully(d)
         mj.mj_forward(self._model, d)
         try:
             self._step(int(round(self._settle_time_s / self._model.opt.timestep)))
@@ -284,9 +284,8 @@ class MujocoPandaBackend:
         jid = [model.joint(n).id for n in ARM_JOINTS]
         self._arm_qadr = np.array([model.jnt_qposadr[j] for j in jid])
         self._arm_dadr = np.array([model.jnt_dofadr[j] for j in jid])
-        self._finger_qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in FINGER_JOINTS])
         self._arm_act = np.array([model.actuator(f"act_{n}").id for n in ARM_JOINTS])
-        self._finger_act = model.actuator("act_fingers").id
+        self._fingers = MujocoPandaFingers(model)
         self._hand_body = model.body(HAND_LINK).id
         self._has_object = mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, OBJECT_BODY) >= 0
         if not self._has_object:
@@ -297,10 +296,6 @@ class MujocoPandaBackend:
         self._obj_visual_geoms = np.array(
             [g for g in geoms if model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0]
         )
-        self._finger_geoms = [
-            set(np.flatnonzero(model.geom_bodyid == model.body(b).id).tolist())
-            for b in FINGER_BODIES
-        ]
         self._robot_bodies = set(range(model.body("panda_link0").id, self._obj_body)) - {0}
         self._cam = model.camera(RENDER_CAMERA).id
         self._warn0 = self._warning_counts()
@@ -554,8 +549,8 @@ class MujocoPandaBackend:
         m, d = self._model, self._data
         wp = hand_waypoints(grasp, gripper, protocol)
         force_n = grip_force_n(self._grip_force_n, gripper)
-        m.actuator_forcerange[self._finger_act] = (-force_n, force_n)
-        open_w = min(approach_opening_m(grasp, gripper), 2 * FINGER_MAX_M)
+        self._fingers.set_force_limit(m, force_n)
+        open_w = min(approach_opening_m(grasp, gripper), MAX_WIDTH_M)
 
         # Solve the whole chain before moving, so an unreachable grasp costs no simulation.
         q_now = d.qpos[self._arm_qadr].copy()
@@ -567,7 +562,7 @@ class MujocoPandaBackend:
         self._ik(wp.lifted, q_grasp)
 
         t0 = d.time
-        d.ctrl[self._finger_act] = open_w
+        self._fingers.command_width(d, open_w)
         self._move_joints(q_via)
         self._move_line(T_via, wp.pregrasp, q_via, protocol.approach_speed_m_s)
         phases["pregrasp"] = d.time - t0
@@ -608,7 +603,7 @@ class MujocoPandaBackend:
         use (``grip_force_n``, or the last gripper's ``max_force_n``).
         """
         self._require_scene()
-        self._data.ctrl[self._finger_act] = float(np.clip(width_m, 0.0, 2 * FINGER_MAX_M))
+        self._fingers.command_width(self._data, width_m)
         try:
             self._step(max(1, int(round(settle_s / self._model.opt.timestep))))
         except _DivergedError as err:
@@ -620,7 +615,7 @@ class MujocoPandaBackend:
     def finger_width_m(self) -> float:
         """Current opening between the pads (sum of the two finger joints), m."""
         self._require_scene()
-        return float(np.sum(self._data.qpos[self._finger_qadr]))
+        return self._fingers.width_m(self._data)
 
     def _via_height(self, wp: Any) -> float:
         """Hand height for the transit: above the pre-grasp and clear of the object's top.
@@ -631,7 +626,7 @@ class MujocoPandaBackend:
         assert self._scene is not None
         hull = transform_points(self.object_pose(), np.vstack(self._scene.object.collision_hulls))
         top_z = float(hull[:, 2].max())
-        return max(float(wp.pregrasp[2, 3]), top_z + 0.112 + self._transit_clearance_m)
+        return max(float(wp.pregrasp[2, 3]), top_z + FINGERTIP_REACH_M + self._transit_clearance_m)
 
     def _raise_m(self) -> float:
         return float(self._data.xipos[self._obj_body][2]) - self._rest_com_z_m
@@ -683,29 +678,14 @@ class MujocoPandaBackend:
         n = max(1, int(round(close_time_s / dt)))
         n_ramp = max(1, int(0.6 * n))
         for i in range(1, n_ramp + 1):
-            d.ctrl[self._finger_act] = open_w * (1.0 - i / n_ramp)
+            self._fingers.command_width(d, open_w * (1.0 - i / n_ramp))
             self._step(1)
-        d.ctrl[self._finger_act] = 0.0
+        self._fingers.command_width(d, 0.0)
         self._step(n - n_ramp)
 
-    def _finger_contacts(self) -> tuple[Float, tuple[bool, bool]]:
+    def _finger_contacts(self) -> tuple[Float, tuple[bool, ...]]:
         """Finger-object contact points in the object frame, and which fingers touch."""
-        d = self._data
-        n = d.ncon
-        g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
-        pts = []
-        touching = [False, False]
-        for k in range(n):
-            a, b = int(g1[k]), int(g2[k])
-            for f, fingers in enumerate(self._finger_geoms):
-                if (a in fingers and b in self._obj_geoms) or (
-                    b in fingers and a in self._obj_geoms
-                ):
-                    touching[f] = True
-                    pts.append(np.array(d.contact.pos[k]))
-        T_obj_world = invert(self.object_pose())
-        out = transform_points(T_obj_world, np.array(pts)) if pts else np.zeros((0, 3))
-        return out, (touching[0], touching[1])
+        return self._fingers.contacts(self._data, self._obj_geoms, self.object_pose())
 
     def _warning_counts(self) -> tuple[int, ...]:
         w = self._mj.mjtWarning

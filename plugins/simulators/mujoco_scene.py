@@ -32,10 +32,9 @@ from taskgrasp_core.geometry import quat_wxyz_from_matrix
 from taskgrasp_core.types import ObjectModel, SceneLayout
 from taskgrasp_plugins.simulators.common import (
     ARM_JOINTS,
-    FINGER_JOINTS,
-    FINGER_MAX_M,
     panda_urdf_path,
 )
+from taskgrasp_plugins.simulators.mujoco_hand import FINGER_BODIES, add_panda_fingers
 from taskgrasp_plugins.simulators.scene import environment_boxes
 
 ENV_BIT = 1
@@ -51,8 +50,6 @@ GROUP_COLLISION = 3
 
 RENDER_CAMERA = "render_cam"
 OBJECT_BODY = "object"
-FINGER_BODIES: tuple[str, str] = ("panda_leftfinger", "panda_rightfinger")
-FINGER_TENDON = "finger_width"
 # Efforts (N m) of panda.urdf's arm joints, used as actuator force ranges.
 ARM_EFFORT_NM: tuple[float, ...] = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
 
@@ -157,44 +154,13 @@ def _add_robot(spec: Any, mujoco: Any, settings: PhysicsSettings, base_z_m: floa
         act.forcerange = [-ARM_EFFORT_NM[i], ARM_EFFORT_NM[i]]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
-    _add_panda_fingers(spec, mujoco, settings)
-
-
-def _add_panda_fingers(spec: Any, mujoco: Any, settings: PhysicsSettings) -> None:
-    """The Panda hand's fingers: mimic coupling, width tendon and its force-limited actuator.
-
-    The one place of the MuJoCo model that knows the Panda's two prismatic fingers (with
-    :data:`FINGER_BODIES` and :data:`FINGER_TENDON`); a hand mounted from a description
-    replaces this function.
-    """
-    # The URDF's mimic joint: finger 2 follows finger 1. One position actuator drives the
-    # opening width q1 + q2 through a fixed tendon, so its force (clamped to the grip force)
-    # is the force each pad presses with.
-    for name in FINGER_JOINTS:
-        joint = spec.joint(name)
-        joint.armature = 0.01
-        joint.damping = [2.0, 0.0, 0.0]
-        # The URDF's 20 N finger effort would cap the grip below GripperSpec.max_force_n;
-        # the tendon actuator's force range is the grip limit instead.
-        joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
-    eq = spec.add_equality(name="finger_mimic")
-    eq.type = mujoco.mjtEq.mjEQ_JOINT
-    eq.name1, eq.name2 = FINGER_JOINTS
-    data = np.zeros(len(eq.data))
-    data[1] = 1.0  # polycoef: q1 = 0 + 1 * q2
-    eq.data = data
-    eq.solref = [0.005, 1.0]
-    tendon = spec.add_tendon(name=FINGER_TENDON)
-    for name in FINGER_JOINTS:
-        tendon.wrap_joint(name, 1.0)
-    act = spec.add_actuator(name="act_fingers", target=FINGER_TENDON)
-    act.trntype = mujoco.mjtTrn.mjTRN_TENDON
-    act.set_to_position(kp=settings.finger_kp_n_m, kv=settings.finger_kv_n_s_m)
-    act.ctrlrange = [0.0, 2.0 * FINGER_MAX_M]
-    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    force = settings.default_grip_force_n
-    act.forcerange = [-force, force]
-    act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    add_panda_fingers(
+        spec,
+        mujoco,
+        kp_n_m=settings.finger_kp_n_m,
+        kv_n_s_m=settings.finger_kv_n_s_m,
+        grip_force_n=settings.default_grip_force_n,
+    )
 
 
 def _box(
