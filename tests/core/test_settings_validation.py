@@ -15,6 +15,7 @@ from typing import Annotated, Literal
 
 import numpy as np
 import pytest
+from plugin_params import registered
 from synthetic import sphere_views
 
 from taskgrasp_core import validation
@@ -25,6 +26,8 @@ from taskgrasp_core.pipeline import check_tasks, check_trial_settings, class_tas
 from taskgrasp_core.plugins import load_registry
 from taskgrasp_core.types import ExecutionProtocol, RGBDView, SceneLayout
 from taskgrasp_core.validation import Range, check_arguments, check_value, checked
+
+FUSIONS = registered("fusion")  # every fusion plugin, from the registry
 
 
 @pytest.fixture(scope="module")
@@ -160,7 +163,7 @@ def test_integer_tsdf_settings_reach_open3d_as_floats(compose, registry_pm):
     assert abs(np.median(r) - 0.03) < 0.003
 
 
-@pytest.mark.parametrize("name", ["tsdf", "psdf"])
+@pytest.mark.parametrize("name", FUSIONS)
 def test_fusion_grid_budget_from_voxel_size_and_band(registry_pm, name):
     registry, _ = registry_pm
     factory = registry.factory("fusion", name, "fusion.name")
@@ -176,7 +179,7 @@ def _beyond(view: RGBDView, depth_max_m: float) -> RGBDView:
     return RGBDView(view.camera, view.rgb, depth, view.mask, view.depth_var_m2)
 
 
-@pytest.mark.parametrize("name", ["tsdf", "psdf"])
+@pytest.mark.parametrize("name", FUSIONS)
 def test_a_view_beyond_depth_max_is_skipped_and_all_beyond_named(registry_pm, name):
     """One masked view beyond ``depth_max_m`` crashed the TSDF ("No block is touched")."""
     registry, _ = registry_pm
