@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 from numpy.typing import NDArray
 
 from taskgrasp_core.geometry import invert, make_pose, rotation_about, transform_points
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import Box, Grasp, GripperSpec, SurfaceCloud
+from taskgrasp_core.validation import Range, checked
 from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
 
 Float = NDArray[np.float64]
@@ -78,22 +81,25 @@ class PandaGripper:
             tilted jaw) is no grasp.
         below_support_tol_m: cloud points more than this below the support plane are ignored
             when closing: the object cannot be there, they are fusion artefacts (a TSDF
-            leaves up to 10 mm of surface below the tray floor under a flat object).
+            leaves up to 10 mm of surface below the tray floor under a flat object). None
+            keeps every point.
     """
 
+    @checked("gripper")
     def __init__(
         self,
         *,
-        max_force_n: float = 70.0,
-        contact_band_m: float = 0.002,
-        collision_margin_m: float = 0.002,
-        max_backoff_m: float = 0.02,
-        pregrasp_margin_m: float = 0.01,
-        max_retreat_m: float = 0.012,
-        support_clearance_m: float = 0.004,
-        max_level_deg: float = 0.0,
-        contact_inset_m: float | None = None,
-        below_support_tol_m: float = float("inf"),
+        # The Franka Hand's continuous force is 70 N (140 N peak).
+        max_force_n: Annotated[float, Range(0.0, 140.0, low_open=True)] = 70.0,
+        contact_band_m: Annotated[float, Range(0.0, 0.02, low_open=True)] = 0.002,
+        collision_margin_m: Annotated[float, Range(0.0, 0.02)] = 0.002,
+        max_backoff_m: Annotated[float, Range(0.0, 0.1)] = 0.02,
+        pregrasp_margin_m: Annotated[float, Range(0.0, 0.1)] = 0.01,
+        max_retreat_m: Annotated[float, Range(0.0, 0.1)] = 0.012,
+        support_clearance_m: Annotated[float, Range(0.0, 0.05)] = 0.004,
+        max_level_deg: Annotated[float, Range(0.0, 90.0)] = 0.0,
+        contact_inset_m: Annotated[float, Range(0.0, 0.008)] | None = None,
+        below_support_tol_m: Annotated[float, Range(0.0, 0.1)] | None = None,
     ) -> None:
         self.spec = panda_gripper_spec(max_force_n)
         self.contact_band_m = contact_band_m
@@ -120,7 +126,10 @@ class PandaGripper:
         levels its closing axis (at most ``max_level_deg``) and retreats again.
         """
         T = np.asarray(T_world_gripper, dtype=np.float64)
-        valid = cloud.points_world[:, 2] >= support_z_m - self.below_support_tol_m
+        if self.below_support_tol_m is None:
+            valid = np.ones(len(cloud), dtype=bool)
+        else:
+            valid = cloud.points_world[:, 2] >= support_z_m - self.below_support_tol_m
         grasp = self._close(cloud, T, valid)
         if grasp is None:
             return None
