@@ -34,6 +34,7 @@ transit_speed_rad_s: 1.0
 transit_clearance_m: 0.08
 settle_tolerance_rad: 0.01
 require_both_fingers: false
+support_stop_force_n: 5.0  # the approach halts where the fingertips press the support this hard (0: never)
 render_max_width_px: 1280
 render_max_height_px: 720
 znear_m: 0.01

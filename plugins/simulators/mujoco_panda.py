@@ -18,7 +18,7 @@ How a trial runs (see ``docs/simulators-mujoco.md`` for the settings and measure
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -150,6 +150,7 @@ class MujocoPandaBackend:
         transit_clearance_m: float = 0.08,
         settle_tolerance_rad: float = 0.01,
         require_both_fingers: bool = False,
+        support_stop_force_n: float = 5.0,
         render_max_width_px: int = 1280,
         render_max_height_px: int = 720,
         znear_m: float = 0.01,
@@ -229,6 +230,12 @@ class MujocoPandaBackend:
         self._transit_clearance_m = float(transit_clearance_m)
         self._settle_tol_rad = common.settle_tolerance_rad
         self._require_both = bool(require_both_fingers)
+        if not support_stop_force_n >= 0:
+            raise ConfigError(
+                f"sim.support_stop_force_n: expected >= 0 (0: never stop), got "
+                f"{support_stop_force_n}"
+            )
+        self._support_stop_force_n = float(support_stop_force_n)
 
         headless_gl()
         import mujoco
@@ -296,6 +303,7 @@ class MujocoPandaBackend:
         self._obj_visual_geoms = np.array(
             [g for g in geoms if model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0]
         )
+        self._all_finger_geoms = set().union(*self._fingers.geoms)
         self._robot_bodies = set(range(model.body("panda_link0").id, self._obj_body)) - {0}
         self._cam = model.camera(RENDER_CAMERA).id
         self._warn0 = self._warning_counts()
@@ -568,7 +576,15 @@ class MujocoPandaBackend:
         phases["pregrasp"] = d.time - t0
 
         t0 = d.time
-        q = self._move_line(wp.pregrasp, wp.grasp, q_pre, protocol.approach_speed_m_s)
+        # Force-controlled descent: fingertips that meet the table or tray stop the approach
+        # there (a flat object is pinched with the fingertips on the support).
+        q = self._move_line(
+            wp.pregrasp,
+            wp.grasp,
+            q_pre,
+            protocol.approach_speed_m_s,
+            stop=self._fingertips_on_support,
+        )
         phases["approach"] = d.time - t0
 
         t0 = d.time
@@ -642,8 +658,18 @@ class MujocoPandaBackend:
             self._step(10)
         self._settle(q_target)
 
-    def _move_line(self, T_from: Float, T_to: Float, q_seed: Float, speed_m_s: float) -> Float:
-        """Straight hand line, a few mm per IK target, each tracked for step/speed seconds."""
+    def _move_line(
+        self,
+        T_from: Float,
+        T_to: Float,
+        q_seed: Float,
+        speed_m_s: float,
+        stop: Callable[[], bool] | None = None,
+    ) -> Float:
+        """Straight hand line, a few mm per IK target, each tracked for step/speed seconds.
+
+        With ``stop``, checked every 5 steps, the hand halts where it is when it returns True.
+        """
         d, dt = self._data, self._model.opt.timestep
         q = q_seed.copy()
         poses = interpolate_poses(T_from, T_to, self._path_step_m)
@@ -655,9 +681,34 @@ class MujocoPandaBackend:
             if r.pos_err_m > self._ik_tol_m or r.rot_err_rad > self._ik_tol_rad:
                 q = self._ik(T, q)
             d.ctrl[self._arm_act] = q
-            self._step(n_steps)
+            if stop is None:
+                self._step(n_steps)
+                continue
+            for _ in range(0, n_steps, 5):
+                self._step(5)
+                if stop():
+                    q = d.qpos[self._arm_qadr].copy()
+                    d.ctrl[self._arm_act] = q
+                    self._settle(q)
+                    return q
         self._settle(q)
         return q
+
+    def _fingertips_on_support(self) -> bool:
+        """Do the fingers press on the table or tray with more than ``support_stop_force_n``
+        (sum of contact normal forces)? Always False when that setting is 0."""
+        if self._support_stop_force_n <= 0:
+            return False
+        m, d = self._model, self._data
+        f6 = np.zeros(6)
+        total = 0.0
+        for k in range(d.ncon):
+            a, b = int(d.contact.geom1[k]), int(d.contact.geom2[k])
+            fingers = self._all_finger_geoms
+            if (a in fingers and m.geom_bodyid[b] == 0) or (b in fingers and m.geom_bodyid[a] == 0):
+                self._mj.mj_contactForce(m, d, k, f6)
+                total += float(f6[0])
+        return total > self._support_stop_force_n
 
     def _settle(self, q_target: Float, max_time_s: float = 0.5) -> None:
         """Step until the arm is within ``settle_tolerance_rad`` of the target (or time out)."""

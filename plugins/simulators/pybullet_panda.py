@@ -23,7 +23,7 @@ Importing this module does not import pybullet; ``reset`` connects a DIRECT (hea
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -107,6 +107,9 @@ class PybulletPandaBackend:
             this close to its last target.
         settle_timeout_s: longest simulated wait for that settling; a hand still out of the IK
             tolerance afterwards ends the trial as ``tracking: ...``.
+        support_stop_force_n: force-controlled descent: the approach halts at the waypoint
+            where the fingers press the table or tray harder than this (sum of normal
+            forces), so a flat object is pinched with the fingertips on the support; 0: never.
         znear_m: near clipping plane of the cameras.
         zfar_m: far clipping plane; farther surfaces return no depth.
         depth_noise: fields of :class:`~taskgrasp_core.sensor.DepthNoiseModel`; None = defaults.
@@ -135,6 +138,7 @@ class PybulletPandaBackend:
         ik_damping: float = 0.05,
         settle_tolerance_rad: float = 0.001,
         settle_timeout_s: float = 1.0,
+        support_stop_force_n: float = 5.0,
         znear_m: float = 0.05,
         zfar_m: float = 3.0,
         depth_noise: Mapping[str, Any] | None = None,
@@ -177,6 +181,12 @@ class PybulletPandaBackend:
         self.ik_damping = common.ik_damping
         self.settle_tolerance_rad = common.settle_tolerance_rad
         self.settle_timeout_s = float(settle_timeout_s)
+        if not support_stop_force_n >= 0:
+            raise ConfigError(
+                f"sim.support_stop_force_n: expected >= 0 (0: never stop), got "
+                f"{support_stop_force_n}"
+            )
+        self.support_stop_force_n = float(support_stop_force_n)
         self.znear_m = common.znear_m
         self.zfar_m = common.zfar_m
         self.park_q = common.park_q
@@ -372,7 +382,12 @@ class PybulletPandaBackend:
     # ---------------------------------------------------------------------------------------
 
     def _track(
-        self, q_path: Sequence[Float], seconds_per_waypoint: float, T_end: Float, what: str
+        self,
+        q_path: Sequence[Float],
+        seconds_per_waypoint: float,
+        T_end: Float,
+        what: str,
+        stop: Callable[[], bool] | None = None,
     ) -> tuple[float, str]:
         """Follow a joint path under position control, settle, and check the reached pose.
 
@@ -383,7 +398,8 @@ class PybulletPandaBackend:
         ``tracking: ...`` when the path had an IK solution but the controller did not reach it.
         A hand held back by contact (fingers landing on the object, fingertips on the tray
         floor, a heavy object in the hand) is a physical outcome, not a tracking failure: the
-        trial goes on, as in the MuJoCo backend.
+        trial goes on, as in the MuJoCo backend. With ``stop``, checked after each waypoint,
+        the arm holds where it is when it returns True (the force-controlled descent).
         """
         robot = self.robot
         n = max(1, int(math.ceil(seconds_per_waypoint / self.timestep_s)))
@@ -395,6 +411,9 @@ class PybulletPandaBackend:
             why = self._diverged()
             if why:
                 return t, why
+            if stop is not None and stop():
+                robot.hold_arm(robot.arm_q())
+                return t, ""
         if not q_path:
             return t, ""
         target = np.asarray(q_path[-1])
@@ -420,6 +439,19 @@ class PybulletPandaBackend:
             f"from its target after settling {waited:.2f} s (IK solution exists; the joint "
             f"controller did not reach it)"
         )
+
+    def _fingertips_on_support(self) -> bool:
+        """Do the fingers press on the table or tray with more than ``support_stop_force_n``
+        (sum of contact normal forces)? Always False when that setting is 0."""
+        if self.support_stop_force_n <= 0:
+            return False
+        robot = self.robot
+        total = sum(
+            float(c[9])
+            for j in robot.finger_idx
+            for c in self.pb.call("getContactPoints", robot.body, self._static, linkIndexA=j)
+        )
+        return total > self.support_stop_force_n
 
     def execute(
         self, grasp: Grasp, gripper: GripperSpec, protocol: ExecutionProtocol
@@ -478,7 +510,10 @@ class PybulletPandaBackend:
                     f"pre-grasp teleport landed {e_pos * 1000:.1f} mm / "
                     f"{math.degrees(e_rot):.1f} deg off: kinematic chain and engine disagree"
                 )
-        t, why = self._track(plan.approach, dt_wp, wp.grasp, "approach")
+        # Force-controlled descent: fingertips that meet the tray stop the approach there.
+        t, why = self._track(
+            plan.approach, dt_wp, wp.grasp, "approach", stop=self._fingertips_on_support
+        )
         times["approach"] = t
         if why:
             return fail(why)
