@@ -593,7 +593,12 @@ class MujocoPandaBackend:
         contacts_obj, _ = self._finger_contacts()
 
         t0 = d.time
-        self._move_line(wp.grasp, wp.lifted, q, protocol.lift_speed_m_s)
+        # Lift from where the hand is: the planned grasp, or higher where the descent met the
+        # support (starting from the planned pose would press the fingertips down again).
+        T_grasp = self._fk(q)
+        T_lifted = T_grasp.copy()
+        T_lifted[2, 3] += protocol.lift_height_m
+        self._move_line(T_grasp, T_lifted, q, protocol.lift_speed_m_s)
         phases["lift"] = d.time - t0
 
         t0 = d.time
@@ -687,10 +692,21 @@ class MujocoPandaBackend:
             for _ in range(0, n_steps, 5):
                 self._step(5)
                 if stop():
-                    q = d.qpos[self._arm_qadr].copy()
-                    d.ctrl[self._arm_act] = q
-                    self._settle(q)
-                    return q
+                    return self._halt()
+        if stop is not None:  # the arm lags its targets: it meets the support while settling
+            for _ in range(int(0.5 / dt / 5)):
+                if np.max(np.abs(d.qpos[self._arm_qadr] - q)) < self._settle_tol_rad:
+                    break
+                self._step(5)
+                if stop():
+                    return self._halt()
+        self._settle(q)
+        return q
+
+    def _halt(self) -> Float:
+        """Hold the arm where it is now; returns that joint vector."""
+        q = self._data.qpos[self._arm_qadr].copy()
+        self._data.ctrl[self._arm_act] = q
         self._settle(q)
         return q
 

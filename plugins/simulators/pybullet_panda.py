@@ -428,6 +428,9 @@ class PybulletPandaBackend:
             why = self._diverged()
             if why:
                 return t + waited, why
+            if stop is not None and stop():
+                robot.hold_arm(robot.arm_q())
+                return t + waited, ""
         t += waited
         e_pos, e_rot = robot.pose_error(T_end)
         if e_pos <= self.ik_tolerance_m and e_rot <= self.ik_tolerance_rad:

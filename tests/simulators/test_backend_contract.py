@@ -308,6 +308,32 @@ def test_good_grasp_is_stable_and_touches_both_sides(
     assert abs(res.phase_times_s["hold"] - PROTOCOL.hold_time_s) < 0.05
 
 
+def test_descent_stops_when_the_fingertips_meet_the_support(
+    make_backend: Callable[..., SimulatorBackend], backend_name: str
+) -> None:
+    """A grasp planned with the fingertips 8 mm into the tray floor: the force-controlled
+    descent halts on the floor (a shorter approach than with the stop off) and still holds."""
+    from taskgrasp_core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="support_stop_force_n"):
+        _factory(backend_name)(depth_noise=NO_NOISE, support_stop_force_n=-1.0)
+    results = {}
+    for force_n in (5.0, 0.0):
+        b = make_backend(backend_name, support_stop_force_n=force_n)
+        T = b.reset(box_scene(), seed=0).T_world_obj
+        g = top_down_grasp(T)
+        T_low = g.T_world_gripper.copy()
+        T_low[2, 3] = LAYOUT.support_z_m + 0.0088 - 0.008  # fingertips 8 mm below the floor
+        results[force_n] = b.execute(
+            replace(g, T_world_gripper=T_low), panda_gripper_spec(), PROTOCOL
+        )
+    stop, push = results[5.0], results[0.0]
+    assert not stop.failed, stop.reason
+    assert stop.final_height_m > 0.05, stop.reason  # the box is picked up
+    # the last ~8 mm of the approach are not driven (at most one path step remains)
+    assert stop.phase_times_s["approach"] < push.phase_times_s["approach"] - 0.05
+
+
 def test_closing_on_air_is_not_stable(
     make_backend: Callable[..., SimulatorBackend], backend_name: str
 ) -> None:
