@@ -7,7 +7,7 @@ from typing import Annotated
 import numpy as np
 from numpy.typing import NDArray
 
-from taskgrasp_core.geometry import invert, make_pose, rotation_about, transform_points
+from taskgrasp_core.geometry import invert, make_pose, transform_points
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import Box, Grasp, GripperSpec, SurfaceCloud
 from taskgrasp_core.validation import Range, checked
