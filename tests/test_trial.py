@@ -175,8 +175,10 @@ def test_thirdparty_plugin_installs_and_is_selectable(tmp_path):
         assert out.returncode == 0, out.stderr
         result = json.loads((tmp_path / "result.json").read_text())
         filters = result["config"]["sampling"]["filters"]
-        assert filters == {"table_clearance": {"clearance_m": 0.003}, "approach_cone": {
-            "max_angle_deg": 30}}  # fmt: skip
+        assert filters == {
+            "table_clearance": {"clearance_m": 0.003, "fingertip_clearance_m": -0.001},
+            "approach_cone": {"max_angle_deg": 30},
+        }
         if result["grasp"] is not None:
             approach = np.array(result["grasp"]["T_world_gripper"])[:3, 2]
             assert approach @ np.array([0, 0, -1.0]) >= np.cos(np.radians(30)) - 1e-6

@@ -153,7 +153,9 @@ def test_keys_appended_with_plus_are_checked(compose, override, message):
 
 
 def test_filters_as_list_or_mapping(compose):
-    assert unpack(compose()).filters == {"table_clearance": {"clearance_m": 0.003}}
+    assert unpack(compose()).filters == {
+        "table_clearance": {"clearance_m": 0.003, "fingertip_clearance_m": -0.001}
+    }
     from taskgrasp_core.config import _filters
 
     assert _filters(["table_clearance"]) == {"table_clearance": {}}  # a user file's list form
