@@ -193,7 +193,7 @@ def run_one(
         object=cls,
         instance=instance,
         seed=seed,
-        width_m=float(record.best.grasp.width_m),
+        width_m=float(np.sum(record.best.grasp.joint_positions[:2])),
         score=float(record.best.total),
         mujoco_stable=mj.stable,
         mujoco_reason=mj.reason,

@@ -30,7 +30,7 @@ from taskgrasp_core.types import (
     SceneLayout,
     SceneSpec,
 )
-from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+from taskgrasp_plugins.grippers.panda_spec import panda_grasp, panda_gripper_spec
 from taskgrasp_plugins.simulators.mujoco_panda import MujocoPandaBackend
 from taskgrasp_plugins.simulators.pybullet_panda import PybulletPandaBackend
 
@@ -90,7 +90,7 @@ class BoxGrasp:
             @ rotation_about((0, 1, 0), math.radians(self.tilt_deg))
         )
         empty = np.zeros((0, 3))
-        return Grasp(make_pose(R, p), BOX_SIZE_M[0], empty, empty, empty)
+        return panda_grasp(make_pose(R, p), BOX_SIZE_M[0], empty, empty, empty)
 
     def label(self) -> str:
         return (

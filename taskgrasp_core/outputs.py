@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from taskgrasp_core.geometry import invert, transform_points
+from taskgrasp_core.hands import hand_points_world
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.records import TrialRecord
 from taskgrasp_core.types import CameraSpec, Grasp, Keypoints3D, ScoredGrasp
@@ -77,7 +78,16 @@ def _grasp(g: Grasp | None) -> dict[str, Any] | None:
         return None
     return {
         "T_world_gripper": _list(g.T_world_gripper),
-        "width_m": round(g.width_m, 6),
+        "amplitudes": _list(g.amplitudes),
+        "joint_positions": _list(g.joint_positions),
+        "pregrasp_amplitudes": None
+        if g.pregrasp_amplitudes is None
+        else _list(g.pregrasp_amplitudes),
+        "pregrasp_joint_positions": None
+        if g.pregrasp_joint_positions is None
+        else _list(g.pregrasp_joint_positions),
+        "contact_links": list(g.contact_links),
+        "contact_fingers": list(g.contact_fingers),
         "contacts_world": _list(g.contacts_world),
         "contact_normals_world": _list(g.contact_normals_world),
         "finger_directions_world": _list(g.finger_directions_world),
@@ -116,6 +126,8 @@ def result_dict(record: TrialRecord) -> dict[str, Any]:
             "seeds": record.n_seeds,
             "closed": record.n_closed,
             "accepted": len(record.candidates),
+            "rejected": dict(sorted(record.rejected.items())),
+            "refined": record.n_refined,
         },
         "execution": None
         if ex is None
@@ -232,30 +244,23 @@ def draw_grasp(
     if record.best is not None:
         g = record.best.grasp
         T = g.T_world_gripper
-        w = g.width_m / 2.0
-        pts_tcp = np.array(
-            [
-                [0, w, 0.009],
-                [0, w, -0.045],
-                [0, -w, 0.009],
-                [0, -w, -0.045],
-                [0, w, -0.045],
-                [0, -w, -0.045],
-                [0, 0, -0.045],
-                [0, 0, -0.12],
-            ]
-        )
-        uv = project(camera, transform_points(T, pts_tcp))
-        for a, b in ((0, 1), (2, 3), (4, 5), (6, 7)):
-            if np.all(np.isfinite(uv[[a, b]])):
-                cv2.line(
-                    img,
-                    tuple(int(x) for x in uv[a]),
-                    tuple(int(x) for x in uv[b]),
-                    (0, 0, 255),
-                    3,
-                    cv2.LINE_AA,
-                )
+        spec = record.gripper
+        if spec is not None:
+            # The hand's own collision surface at the grasp posture (every few points).
+            pts = hand_points_world(spec, g.joint_positions, T)[::3]
+            for u, v in project(camera, pts):
+                if np.isfinite(u) and np.isfinite(v):
+                    cv2.circle(img, (int(u), int(v)), 1, (0, 0, 255), -1)
+        uv = project(camera, transform_points(T, np.array([[0, 0, 0.0], [0, 0, -0.12]])))
+        if np.all(np.isfinite(uv)):
+            cv2.line(
+                img,
+                tuple(int(x) for x in uv[0]),
+                tuple(int(x) for x in uv[1]),
+                (0, 0, 255),
+                2,
+                cv2.LINE_AA,
+            )
         for c in project(camera, g.contacts_world):
             if np.all(np.isfinite(c)):
                 cv2.circle(img, (int(c[0]), int(c[1])), 5, (255, 0, 255), -1)

@@ -278,8 +278,15 @@ def plan(
         scorer = Scorer(planner.criteria, planner.weights, context)
         filters = planner.filters
 
+        record.gripper = planner.gripper.spec
+        filtered: dict[str, int] = {}
+
         def accept(g: Any) -> bool:
-            return all(f(g, context) for f in filters.values())
+            for name, f in filters.items():
+                if not f(g, context):
+                    filtered[f"filter {name}"] = filtered.get(f"filter {name}", 0) + 1
+                    return False
+            return True
 
         # The seed weights and P3 read one and the same array (Section III-D).
         seed_weights = scores if planner.seeds_from_task else None
@@ -295,6 +302,8 @@ def plan(
         record.candidates = gen.candidates
         record.best = gen.best
         record.n_seeds, record.n_closed = gen.n_seeds, gen.n_closed
+        record.rejected = {**dict(gen.rejected), **filtered}
+        record.n_refined = gen.n_refined
 
 
 def observe_in_simulation(

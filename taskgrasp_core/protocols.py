@@ -139,17 +139,26 @@ class TaskModel(Protocol):
 
 @runtime_checkable
 class GripperModel(Protocol):
-    """A gripper's geometry and its closing behaviour against a point cloud."""
+    """A hand's description and its closing behaviour against a point cloud.
+
+    Attributes:
+        spec: the hand's description (kinematics, eigengrasps, TCP, mount).
+        seed_point_tcp: (3,) the point of the open hand (TCP frame) that the sampler puts
+            against a seed: the inner face of the first finger, which then presses along -y.
+    """
 
     spec: GripperSpec
+    seed_point_tcp: NDArray[np.float64]
 
     def close_on(
         self, cloud: SurfaceCloud, T_world_gripper: NDArray[np.float64], support_z_m: float
     ) -> Grasp | None:
-        """Close along the eigengrasp from fully open at ``T_world_gripper``.
+        """Close along the closing eigengrasp from the pre-shape at ``T_world_gripper``.
 
-        Returns the grasp with its contacts, or None if the fingers do not both make contact,
-        the body collides with the cloud, or any part goes below ``support_z_m``.
+        Returns the grasp with one contact per touching finger, or None if fewer than two
+        fingers touch, a link collides with the cloud, or any part goes below
+        ``support_z_m``. A hand may record why it rejected the last candidate in
+        ``last_rejection`` (a short reason such as ``"no contact"`` or ``"collision"``).
         """
         ...
 

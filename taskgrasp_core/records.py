@@ -16,6 +16,7 @@ from taskgrasp_core.config import TrialSettings
 from taskgrasp_core.types import (
     CameraSpec,
     ExecutionResult,
+    GripperSpec,
     Keypoints3D,
     ObjectModel,
     Observation,
@@ -60,6 +61,9 @@ class TrialRecord:
     best: ScoredGrasp | None = None
     n_seeds: int = 0
     n_closed: int = 0
+    rejected: dict[str, int] = field(default_factory=dict)  # by the hand's or a filter's name
+    n_refined: int = 0
+    gripper: GripperSpec | None = None
     execution: ExecutionResult | None = None
     suitability: Any = None
     judgements: dict[str, Any] = field(default_factory=dict)

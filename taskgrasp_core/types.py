@@ -482,83 +482,273 @@ class Box:
 
 
 @dataclass(frozen=True)
-class GripperSpec:
-    """Geometry of a gripper that grasp planners and robot backends agree on.
-
-    The ``gripper`` (TCP) frame: origin between the finger pads, z along the approach
-    direction (from the palm toward the fingertips), y along the closing axis of the first
-    finger's motion (the Panda's left finger opens toward +y), x = y cross z. For the Panda it
-    has the orientation of ``panda_hand`` and lies ``T_hand_tcp`` in front of it.
+class HandJoint:
+    """One degree of freedom of a hand, in the order of the hand's joint vector ``q``.
 
     Attributes:
-        name: registered gripper name (``"panda"``).
-        T_hand_tcp: 4x4 pose of the TCP frame in the hand (flange-mounted) frame.
-        max_width_m: largest opening between the finger pads.
-        min_width_m: opening when fully closed.
-        palm_boxes_tcp: collision boxes of the palm/body in the TCP frame.
-        finger_pad: box of one finger in the TCP frame at zero opening for the +y finger; the
-            -y finger is its mirror image. The pad's inner face lies at y = 0 at zero opening.
-        eigengrasps: (E, D) float64 eigengrasp basis over the D finger joints (Ciocarlie 2007);
-            a parallel jaw has one, the opening.
-        max_force_n: grip force the backend applies when closing.
+        name: the URDF joint's name.
+        lower, upper: joint limits (rad for revolute, m for prismatic).
+        actuated: True if a position actuator drives it; False if it follows ``mimic``.
+        mimic: name of the joint it follows (``q = multiplier * q_mimic + offset``), or None.
+        multiplier, offset: the mimic coupling.
+        kp: position gain of its actuator (N/m or N m/rad), 0 for a follower.
+        force_limit: the most force (N) or torque (N m) its actuator applies.
     """
 
     name: str
-    T_hand_tcp: Float
-    max_width_m: float
-    min_width_m: float
-    palm_boxes_tcp: tuple[Box, ...]
-    finger_pad: Box
-    eigengrasps: Float
-    max_force_n: float
+    lower: float
+    upper: float
+    actuated: bool = True
+    mimic: str | None = None
+    multiplier: float = 1.0
+    offset: float = 0.0
+    kp: float = 0.0
+    force_limit: float = 0.0
 
     def __post_init__(self) -> None:
-        _pose(self, "T_hand_tcp", self.T_hand_tcp)
-        _array(self, "eigengrasps", np.float64, (None, None), self.eigengrasps)
-        if not 0 <= self.min_width_m < self.max_width_m:
+        if not (math.isfinite(self.lower) and math.isfinite(self.upper)) or self.lower > self.upper:
             raise InputError(
-                f"GripperSpec {self.name}: need 0 <= min_width_m < max_width_m, got "
-                f"{self.min_width_m}, {self.max_width_m}"
+                f"HandJoint {self.name}: need finite lower <= upper, got {self.lower}, {self.upper}"
             )
 
 
 @dataclass(frozen=True)
+class Finger:
+    """A finger: the joints that move it, its links from base to tip, and the links that may
+    touch the object (a contact on any other link of the finger is not a grasp contact)."""
+
+    name: str
+    joints: tuple[str, ...]
+    links: tuple[str, ...]
+    contact_links: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class KinematicJoint:
+    """A joint of the hand's kinematic tree (from its URDF).
+
+    Attributes:
+        name, parent, child: URDF joint and its parent and child links.
+        kind: ``revolute``, ``continuous``, ``prismatic`` or ``fixed``.
+        T_parent_joint: 4x4 pose of the joint frame in the parent link frame (URDF origin).
+        axis: (3,) unit axis in the joint frame.
+    """
+
+    name: str
+    parent: str
+    child: str
+    kind: str
+    T_parent_joint: Float
+    axis: Float
+
+    def __post_init__(self) -> None:
+        _pose(self, "T_parent_joint", self.T_parent_joint)
+        _array(self, "axis", np.float64, (3,), self.axis)
+        if self.kind not in ("revolute", "continuous", "prismatic", "fixed"):
+            raise InputError(
+                f"KinematicJoint {self.name}: type {self.kind!r} is not one of revolute, "
+                "continuous, prismatic, fixed"
+            )
+
+
+@dataclass(frozen=True)
+class LinkCollision:
+    """One collision shape of a link: a mesh file (any format trimesh reads) scaled and placed
+    in the link frame, or a box (``half_extents``) when ``mesh`` is empty."""
+
+    link: str
+    T_link_shape: Float
+    mesh: str = ""
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    half_extents: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        _pose(self, "T_link_shape", self.T_link_shape)
+        if not self.mesh and self.half_extents is None:
+            raise InputError(f"LinkCollision of {self.link}: needs a mesh or half_extents")
+
+
+@dataclass(frozen=True)
+class GripperSpec:
+    """A hand as planners, filters and robot backends all see it: its kinematic tree,
+    eigengrasps (Ciocarlie 2007), TCP and mount, read from a description file
+    (``plugins/grippers/hands/<name>/hand.yaml``; see docs/hands.md).
+
+    Frames: ``hand`` is the root link (bolted to the arm's flange at ``T_flange_hand``); the
+    ``gripper`` (TCP) frame lies ``T_hand_tcp`` in it with z along the approach (palm toward
+    the fingertips) and y along the closing motion of the first finger, x = y cross z.
+
+    Postures: the joint vector ``q`` (D,) follows ``joints``. Eigengrasp amplitudes ``a`` (E,)
+    give ``q = eigengrasp_origin + eigengrasps.T @ a``, then every follower joint is set from
+    its ``mimic`` and all are clipped to their limits (:meth:`posture`). A parallel jaw has one
+    eigengrasp (close); the BarrettHand two (spread, close).
+
+    Attributes:
+        name: registered hand name (``"panda"``, ``"barrett"``).
+        T_hand_tcp: 4x4 TCP pose in the root link frame.
+        T_flange_hand: 4x4 root link pose in the arm's flange frame.
+        joints: the D joints of ``q``.
+        fingers: the k fingers.
+        eigengrasp_names: E names; ``close_eigengrasp`` indexes the closing one.
+        eigengrasp_origin: (D,) the posture at zero amplitude.
+        eigengrasps: (E, D) float64 basis.
+        amplitude_range: (E, 2) [lo, hi] amplitude limits; the closing eigengrasp opens at lo
+            and closes toward hi.
+        close_eigengrasp: index of the closing eigengrasp.
+        max_force_n: the force each finger presses with when closed (backends apply it).
+        root_link: the URDF link the hand is mounted by.
+        palm_links: links that are not part of any finger.
+        kinematic_joints: the URDF joints of the hand's tree, parents before children.
+        link_collisions: the collision shapes of every link.
+        urdf_path: the URDF the engines load ("" for a hand built in code).
+    """
+
+    name: str
+    T_hand_tcp: Float
+    T_flange_hand: Float
+    joints: tuple[HandJoint, ...]
+    fingers: tuple[Finger, ...]
+    eigengrasp_names: tuple[str, ...]
+    eigengrasp_origin: Float
+    eigengrasps: Float
+    amplitude_range: Float
+    close_eigengrasp: int
+    max_force_n: float
+    root_link: str
+    palm_links: tuple[str, ...] = ()
+    kinematic_joints: tuple[KinematicJoint, ...] = ()
+    link_collisions: tuple[LinkCollision, ...] = ()
+    urdf_path: str = ""
+
+    def __post_init__(self) -> None:
+        _pose(self, "T_hand_tcp", self.T_hand_tcp)
+        _pose(self, "T_flange_hand", self.T_flange_hand)
+        d = len(self.joints)
+        e = len(self.eigengrasp_names)
+        if d == 0 or e == 0:
+            raise InputError(f"GripperSpec {self.name}: needs joints and eigengrasps")
+        _array(self, "eigengrasp_origin", np.float64, (d,), self.eigengrasp_origin)
+        _array(self, "eigengrasps", np.float64, (e, d), self.eigengrasps)
+        rng = _array(self, "amplitude_range", np.float64, (e, 2), self.amplitude_range)
+        if np.any(rng[:, 0] > rng[:, 1]):
+            raise InputError(f"GripperSpec {self.name}: amplitude_range needs lo <= hi")
+        if not 0 <= self.close_eigengrasp < e:
+            raise InputError(
+                f"GripperSpec {self.name}: close_eigengrasp {self.close_eigengrasp} not in [0, {e})"
+            )
+        names = [j.name for j in self.joints]
+        for j in self.joints:
+            if j.mimic is not None and j.mimic not in names:
+                raise InputError(
+                    f"GripperSpec {self.name}: joint {j.name} mimics {j.mimic!r}, which is not "
+                    f"one of the hand's joints {names}"
+                )
+        for f in self.fingers:
+            unknown = [n for n in f.joints if n not in names]
+            if unknown:
+                raise InputError(
+                    f"GripperSpec {self.name}: finger {f.name} names unknown joints {unknown}"
+                )
+        if not self.max_force_n > 0:
+            raise InputError(f"GripperSpec {self.name}: max_force_n must be > 0")
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of the joints of ``q``, in order."""
+        return tuple(j.name for j in self.joints)
+
+    @property
+    def limits(self) -> Float:
+        """(D, 2) joint limits."""
+        return np.array([[j.lower, j.upper] for j in self.joints], dtype=np.float64)
+
+    def posture(self, amplitudes: Any) -> Float:
+        """Joint vector(s) of eigengrasp amplitudes: (E,) -> (D,), or (B, E) -> (B, D)."""
+        a = np.asarray(amplitudes, dtype=np.float64)
+        if a.shape[-1:] != (len(self.eigengrasp_names),):
+            raise InputError(
+                f"GripperSpec {self.name}: amplitudes need a last axis of "
+                f"{len(self.eigengrasp_names)}, got shape {a.shape}"
+            )
+        q = self.eigengrasp_origin + a @ self.eigengrasps
+        return self.follow_mimics(q)
+
+    def follow_mimics(self, q: Any) -> Float:
+        """``q`` with every follower joint set from its leader, clipped to the limits."""
+        q = np.array(q, dtype=np.float64)
+        index = {n: i for i, n in enumerate(self.joint_names)}
+        for i, j in enumerate(self.joints):
+            if j.mimic is not None:
+                q[..., i] = j.multiplier * q[..., index[j.mimic]] + j.offset
+        lim = self.limits
+        return np.clip(q, lim[:, 0], lim[:, 1])
+
+    def open_amplitudes(self) -> Float:
+        """The pre-shape: every eigengrasp at zero, the closing one at its open end."""
+        a = np.zeros(len(self.eigengrasp_names))
+        a[self.close_eigengrasp] = self.amplitude_range[self.close_eigengrasp, 0]
+        return np.clip(a, self.amplitude_range[:, 0], self.amplitude_range[:, 1])
+
+
+@dataclass(frozen=True)
 class Grasp:
-    """A closed grasp in the world frame.
+    """A closed grasp in the world frame: the hand's pose and posture, one contact per
+    touching finger.
 
     Attributes:
         T_world_gripper: 4x4 TCP pose (see :class:`GripperSpec` for the axes).
-        width_m: opening between the pads when they touch the object.
+        amplitudes: (E,) eigengrasp amplitudes at which the hand closed.
+        joint_positions: (D,) the joint vector at the contacts (fingers that stop early keep
+            the posture where they touched, so this need not equal ``posture(amplitudes)``).
         contacts_world: (k, 3) float64 finger contact points on the object surface.
         contact_normals_world: (k, 3) float64 outward surface normals at the contacts.
         finger_directions_world: (k, 3) float64 unit direction in which each finger presses.
+        contact_links: k names of the links that touch.
+        contact_fingers: k names of the fingers that touch.
         seed_index: index of the seed point in the cloud, -1 if not from a seed.
-        pregrasp_width_m: opening of the hand while it approaches (the eigengrasp pre-shape);
-            None means fully open. Backends open to this before the approach.
+        pregrasp_amplitudes: (E,) the pre-shape the hand approaches in; None is
+            :meth:`GripperSpec.open_amplitudes`.
+        pregrasp_joint_positions: (D,) the joint vector of the pre-shape; None is the fully
+            open hand. Backends open to this before the approach.
     """
 
     T_world_gripper: Float
-    width_m: float
+    amplitudes: Float
+    joint_positions: Float
     contacts_world: Float
     contact_normals_world: Float
     finger_directions_world: Float
+    contact_links: tuple[str, ...] = ()
+    contact_fingers: tuple[str, ...] = ()
     seed_index: int = -1
-    pregrasp_width_m: float | None = None
+    pregrasp_amplitudes: Float | None = None
+    pregrasp_joint_positions: Float | None = None
 
     def __post_init__(self) -> None:
         _pose(self, "T_world_gripper", self.T_world_gripper)
-        if self.pregrasp_width_m is not None and self.pregrasp_width_m < self.width_m:
-            raise InputError(
-                f"Grasp.pregrasp_width_m: must be >= width_m ({self.width_m}), got "
-                f"{self.pregrasp_width_m}"
+        a = _array(self, "amplitudes", np.float64, (None,), self.amplitudes)
+        q = _array(self, "joint_positions", np.float64, (None,), self.joint_positions)
+        if self.pregrasp_amplitudes is not None:
+            _array(self, "pregrasp_amplitudes", np.float64, (len(a),), self.pregrasp_amplitudes)
+        if self.pregrasp_joint_positions is not None:
+            _array(
+                self,
+                "pregrasp_joint_positions",
+                np.float64,
+                (len(q),),
+                self.pregrasp_joint_positions,
             )
         c = _array(self, "contacts_world", np.float64, (None, 3), self.contacts_world)
         _array(self, "contact_normals_world", np.float64, (len(c), 3), self.contact_normals_world)
         _array(
             self, "finger_directions_world", np.float64, (len(c), 3), self.finger_directions_world
         )
-        if self.width_m < 0:
-            raise InputError(f"Grasp.width_m: must be >= 0, got {self.width_m}")
+        for name in ("contact_links", "contact_fingers"):
+            value = getattr(self, name)
+            if value and len(value) != len(c):
+                raise InputError(
+                    f"Grasp.{name}: expected {len(c)} names (one per contact), got {len(value)}"
+                )
 
 
 @dataclass(frozen=True)
@@ -572,12 +762,24 @@ class ScoredGrasp:
 
 @dataclass(frozen=True)
 class Generation:
-    """What a sampler produced: every scored candidate and the refined best (None if none)."""
+    """What a sampler produced: every scored candidate and the refined best (None if none).
+
+    Attributes:
+        candidates: every candidate that closed and passed the filters, scored.
+        best: the refined best, or None.
+        n_seeds: seeds drawn.
+        n_closed: candidates that closed with contacts.
+        rejected: candidates that did not close, by the hand's reason (``"no contact"``,
+            ``"collision"``, ``"support"``, ...).
+        n_refined: poses tried by the local refinement.
+    """
 
     candidates: tuple[ScoredGrasp, ...]
     best: ScoredGrasp | None
     n_seeds: int
     n_closed: int
+    rejected: Mapping[str, int] = field(default_factory=dict)
+    n_refined: int = 0
 
 
 @dataclass(frozen=True)

@@ -64,7 +64,7 @@ def test_smoke_trial_on_mujoco_writes_every_output(smoke_run):
     g = result["grasp"]
     T = np.array(g["T_world_gripper"])
     assert T.shape == (4, 4) and np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-5)
-    assert 0 < g["width_m"] <= 0.08
+    assert 0 < sum(g["joint_positions"]) <= 0.08  # the opening between the pads
     assert np.array(g["contacts_world"]).shape == (2, 3)
     assert np.array(g["contact_normals_world"]).shape == (2, 3)
     s = result["score"]

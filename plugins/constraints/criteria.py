@@ -7,11 +7,10 @@ import math
 import numpy as np
 
 from taskgrasp_core.errors import ConfigError
-from taskgrasp_core.geometry import transform_points
+from taskgrasp_core.hands import hand_points_world
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.scoring import ScoringContext
 from taskgrasp_core.types import Grasp
-from taskgrasp_plugins.grippers.panda import box_corners, gripper_boxes
 
 
 def contact_angle_probability(alphas_rad: np.ndarray, cone_angle_rad: float) -> float:
@@ -93,11 +92,15 @@ class SurfaceQuality:
 
 
 class TableClearance:
-    """Rejects grasps whose pre-shaped hand would reach below the support plane plus a
-    clearance.
+    """Rejects grasps whose hand would reach below the support plane plus a clearance, in
+    the pre-shape it approaches in or in the posture it closes to.
+
+    The hand's geometry comes from its own description (:class:`GripperSpec`: the collision
+    meshes of every link, posed by its forward kinematics), so the filter works for every hand.
 
     Args:
-        clearance_m: how far above the support plane every gripper box corner must stay.
+        clearance_m: how far above the support plane every collision surface point of the
+            hand must stay.
     """
 
     def __init__(self, *, clearance_m: float = 0.003) -> None:
@@ -105,10 +108,15 @@ class TableClearance:
 
     def __call__(self, grasp: Grasp, context: ScoringContext) -> bool:
         spec = context.gripper
-        opening = spec.max_width_m if grasp.pregrasp_width_m is None else grasp.pregrasp_width_m
-        corners = np.concatenate([box_corners(b) for b in gripper_boxes(spec, opening)])
-        z = transform_points(grasp.T_world_gripper, corners)[:, 2]
-        return bool(z.min() >= context.support_z_m + self.clearance_m)
+        q_pre = grasp.pregrasp_joint_positions
+        if q_pre is None:
+            q_pre = spec.posture(spec.open_amplitudes())
+        floor = context.support_z_m + self.clearance_m
+        for q in (q_pre, grasp.joint_positions):
+            z = hand_points_world(spec, q, grasp.T_world_gripper)[:, 2]
+            if z.min() < floor:
+                return False
+        return True
 
 
 @hookimpl

@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from numpy.typing import NDArray
 
 from taskgrasp_core.geometry import invert, make_pose, transform_points
 from taskgrasp_core.hookspecs import hookimpl
-from taskgrasp_core.types import Box, Grasp, GripperSpec, SurfaceCloud
-from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+from taskgrasp_core.types import Box, Grasp, SurfaceCloud
+from taskgrasp_plugins.grippers.panda_spec import (
+    FINGER_LINKS,
+    FINGER_PAD,
+    MAX_WIDTH_M,
+    PALM_BOX,
+    panda_grasp,
+    panda_gripper_spec,
+)
 
 Float = NDArray[np.float64]
 
@@ -28,18 +37,18 @@ def points_in_box(points: Float, box: Box, margin_m: float = 0.0) -> NDArray[np.
     return np.all(np.abs(points - c) <= h, axis=1)
 
 
-def finger_boxes(spec: GripperSpec, opening_m: float) -> tuple[Box, Box]:
+def finger_boxes(opening_m: float) -> tuple[Box, Box]:
     """The two finger boxes in the TCP frame at an opening (distance between inner faces)."""
-    pad = spec.finger_pad
+    pad = FINGER_PAD
     cx, cy, cz = pad.center
     plus = Box((cx, cy + opening_m / 2.0, cz), pad.half_extents)
     minus = Box((cx, -cy - opening_m / 2.0, cz), pad.half_extents)
     return plus, minus
 
 
-def gripper_boxes(spec: GripperSpec, opening_m: float) -> tuple[Box, ...]:
+def gripper_boxes(opening_m: float) -> tuple[Box, ...]:
     """Every collision box of the gripper (palm and both fingers) in the TCP frame."""
-    return (*spec.palm_boxes_tcp, *finger_boxes(spec, opening_m))
+    return (PALM_BOX, *finger_boxes(opening_m))
 
 
 class PandaGripper:
@@ -77,6 +86,7 @@ class PandaGripper:
         support_clearance_m: float = 0.004,
     ) -> None:
         self.spec = panda_gripper_spec(max_force_n)
+        self.seed_point_tcp = np.array([0.0, MAX_WIDTH_M / 2.0, 0.0])
         self.contact_band_m = contact_band_m
         self.collision_margin_m = collision_margin_m
         self.max_backoff_m = max_backoff_m
@@ -112,15 +122,15 @@ class PandaGripper:
 
     def _lowest_z(self, grasp: Grasp) -> float:
         """Lowest world z of the pre-shaped hand's boxes."""
-        opening = grasp.pregrasp_width_m or self.spec.max_width_m
-        corners = np.concatenate([box_corners(b) for b in gripper_boxes(self.spec, opening)])
+        q = grasp.pregrasp_joint_positions
+        opening = MAX_WIDTH_M if q is None else float(q[0] + q[1])
+        corners = np.concatenate([box_corners(b) for b in gripper_boxes(opening)])
         return float(transform_points(grasp.T_world_gripper, corners)[:, 2].min())
 
     def _close(self, cloud: SurfaceCloud, T: Float) -> Grasp | None:
-        spec = self.spec
         p = transform_points(invert(T), cloud.points_world)
-        w_open = spec.max_width_m
-        pad = spec.finger_pad
+        w_open = MAX_WIDTH_M
+        pad = FINGER_PAD
         hx, hy, hz = pad.half_extents
         in_footprint = (np.abs(p[:, 0] - pad.center[0]) <= hx + self.collision_margin_m) & (
             np.abs(p[:, 2] - pad.center[2]) <= hz + self.collision_margin_m
@@ -136,7 +146,7 @@ class PandaGripper:
         y = p[between, 1]
         y_max, y_min = float(y.max()), float(y.min())
         width = y_max - y_min
-        if width < spec.min_width_m or width < 2 * self.contact_band_m:
+        if width < 2 * self.contact_band_m:
             return None
         mid = 0.5 * (y_max + y_min)
         # Pre-shape: the hand approaches opened to the object's width plus a margin, so the
@@ -144,7 +154,7 @@ class PandaGripper:
         # 14 mm lower at its outer finger).
         pre_w = min(w_open, width + 2.0 * self.pregrasp_margin_m)
         p_centred = p - (0.0, mid, 0.0)
-        for box in gripper_boxes(spec, pre_w):
+        for box in gripper_boxes(pre_w):
             if np.any(points_in_box(p_centred, box, self.collision_margin_m)):
                 return None
         idx = np.flatnonzero(between)
@@ -165,7 +175,8 @@ class PandaGripper:
         )
         # The +y finger presses toward -y, the -y finger toward +y.
         directions = np.stack([-y_world, y_world])
-        return Grasp(T_centered, width, contacts, normals, directions, pregrasp_width_m=pre_w)
+        grasp = panda_grasp(T_centered, width, contacts, normals, directions, pre_w)
+        return replace(grasp, contact_links=FINGER_LINKS, contact_fingers=("left", "right"))
 
     def _backoff(self, y: Float, face_m: float, thickness_m: float) -> float | None:
         """Smallest shift s in [0, max_backoff_m] that leaves no footprint point inside the +y

@@ -152,6 +152,8 @@ class SeedSampler:
         scored: list[ScoredGrasp] = []
         closed = 0
         drawn = np.zeros(0, dtype=np.int64)
+        self._rejected: dict[str, int] = {}
+        self._refined = 0
         for _ in range(self.max_rounds):
             seeds = self.draw_seeds(cloud, seed_weights, rng, exclude=drawn)
             if len(seeds) == 0:  # every point with weight was tried
@@ -164,7 +166,9 @@ class SeedSampler:
         best = (
             self.refine(scored[0], cloud, gripper, support_z_m, score, accept) if scored else None
         )
-        return Generation(tuple(scored), best, len(drawn), closed)
+        return Generation(
+            tuple(scored), best, len(drawn), closed, dict(self._rejected), self._refined
+        )
 
     def _candidates(
         self,
@@ -182,11 +186,14 @@ class SeedSampler:
         for s in seeds:
             for tilt in self.rotations_rad:
                 T = seed_frame(cloud.points_world[s], cloud.normals_world[s], tilt)
-                # Open +y finger just outside the seed, pressing along -normal.
-                half = gripper.spec.max_width_m / 2.0 - self.finger_clearance_m
-                T = T @ make_pose(t=(0.0, -half, 0.0))
+                # The hand's seed point (its first finger's inner face when open) just
+                # outside the seed, pressing along -normal.
+                offset = np.asarray(gripper.seed_point_tcp, dtype=np.float64)
+                T = T @ make_pose(t=-offset + (0.0, self.finger_clearance_m, 0.0))
                 g = gripper.close_on(cloud, T, support_z_m)
                 if g is None:
+                    reason = str(getattr(gripper, "last_rejection", "") or "no grasp")
+                    self._rejected[reason] = self._rejected.get(reason, 0) + 1
                     continue
                 closed += 1
                 g = replace(g, seed_index=int(s))
@@ -212,6 +219,7 @@ class SeedSampler:
             for delta in _perturbations(angle, offset):
                 # Re-open around the perturbed pose and close again.
                 T = T0 @ delta
+                self._refined += 1
                 g = gripper.close_on(cloud, T, support_z_m)
                 if g is None or not accept(g):
                     continue

@@ -123,8 +123,11 @@ def keypoints_at(obj: ObjectModel, T_world_obj: Float) -> Keypoints3D:
 def approach_opening_m(grasp: Grasp, gripper: GripperSpec) -> float:
     """Opening of the hand during transit and approach: the planner's pre-shape, or fully open
     when the grasp has none; never beyond the gripper's range."""
-    w = gripper.max_width_m if grasp.pregrasp_width_m is None else grasp.pregrasp_width_m
-    return float(np.clip(w, gripper.min_width_m, gripper.max_width_m))
+    q = grasp.pregrasp_joint_positions
+    if q is None:
+        q = gripper.posture(gripper.open_amplitudes())
+    lim = gripper.limits
+    return float(np.clip(q, lim[:, 0], lim[:, 1])[:2].sum())
 
 
 def interpolate_poses(T_a: Float, T_b: Float, step_m: float) -> list[Float]:

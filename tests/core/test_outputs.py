@@ -8,7 +8,8 @@ import numpy as np
 
 from taskgrasp_core.outputs import result_dict, taskgrasp_trial_finished
 from taskgrasp_core.records import KEYPOINTS_FROM_TRUTH, TrialRecord
-from taskgrasp_core.types import Grasp, Keypoints3D, KeypointSchema, Observation, ScoredGrasp
+from taskgrasp_core.types import Keypoints3D, KeypointSchema, Observation, ScoredGrasp
+from taskgrasp_plugins.grippers.panda_spec import panda_grasp
 
 
 def _record(compose) -> TrialRecord:
@@ -22,7 +23,7 @@ def _record(compose) -> TrialRecord:
         ("a",), np.array([[0.001, 0, 0]]), (), np.array([0.7]), {"b": "seen in one view"}
     )
     record.keypoints_source = KEYPOINTS_FROM_TRUTH
-    g = Grasp(np.eye(4), 0.02, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))
+    g = panda_grasp(np.eye(4), 0.02, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))
     record.best = ScoredGrasp(g, {"contact_angle": 0.5, "task": 0.25, "mine": None}, 0.4)
     record.criterion_symbols = {"contact_angle": "P1", "task": "P3", "mine": "mine"}
     record.status = "ok"

@@ -9,14 +9,14 @@ from taskgrasp_core.errors import ConfigError
 from taskgrasp_core.scoring import ScoringContext
 from taskgrasp_core.types import Grasp, SurfaceCloud
 from taskgrasp_plugins.constraints.criteria import SurfaceQuality
-from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+from taskgrasp_plugins.grippers.panda_spec import panda_grasp, panda_gripper_spec
 
 
 def _setup(c: np.ndarray) -> tuple[Grasp, ScoringContext]:
     pts = np.array([[0.0, 0.0, 0.0], [0.03, 0.0, 0.0], [0.0, 0.1, 0.0]])
     nrm = np.array([[-1.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0]])
     cloud = SurfaceCloud(pts, nrm, c, np.zeros(3))
-    grasp = Grasp(np.eye(4), 0.03, pts[:2], nrm[:2], -nrm[:2])
+    grasp = panda_grasp(np.eye(4), 0.03, pts[:2], nrm[:2], -nrm[:2])
     return grasp, ScoringContext(cloud, panda_gripper_spec(), 0.0, "handover", "box")
 
 

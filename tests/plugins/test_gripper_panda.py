@@ -12,6 +12,7 @@ from taskgrasp_core.scoring import ScoringContext
 from taskgrasp_core.types import SurfaceCloud
 from taskgrasp_plugins.constraints.criteria import ContactAngle, TableClearance
 from taskgrasp_plugins.grippers.panda import PandaGripper
+from taskgrasp_plugins.grippers.panda_spec import opening_m
 from taskgrasp_plugins.grippers.sampling import SeedSampler, seed_frame
 
 
@@ -46,7 +47,7 @@ def test_closing_across_the_box_finds_both_faces():
     cloud = box_cloud()
     g = PandaGripper().close_on(cloud, top_down(), support_z_m=0.01)
     assert g is not None
-    assert g.width_m == pytest.approx(0.03, abs=1e-6)
+    assert opening_m(g.joint_positions) == pytest.approx(0.03, abs=1e-6)
     assert sorted(g.contacts_world[:, 0]) == pytest.approx([0.485, 0.515], abs=1e-3)
     # re-centred between the contacts, fingers pressing into the faces
     assert g.T_world_gripper[0, 3] == pytest.approx(0.5, abs=1e-6)
@@ -60,7 +61,7 @@ def test_off_centre_open_hand_backs_off_or_collides():
     cloud = box_cloud()
     # +y finger starting 1 cm inside the box: the hand backs off and still closes.
     g = PandaGripper().close_on(cloud, top_down(x=0.465), 0.01)
-    assert g is not None and g.width_m == pytest.approx(0.03, abs=1e-6)
+    assert g is not None and opening_m(g.joint_positions) == pytest.approx(0.03, abs=1e-6)
     # Too far inside for the allowed back-off: rejected.
     assert PandaGripper(max_backoff_m=0.0).close_on(cloud, top_down(x=0.465), 0.01) is None
 
@@ -91,12 +92,12 @@ def test_table_clearance_filter():
     assert raised is not None and TableClearance()(raised, ctx)
     tip_z = raised.T_world_gripper[2, 3] - 0.0088  # fingertips 8.8 mm beyond the TCP
     assert tip_z == pytest.approx(0.01 + 0.004, abs=1e-3)
-    assert raised.width_m == pytest.approx(0.03, abs=1e-6)
+    assert opening_m(raised.joint_positions) == pytest.approx(0.03, abs=1e-6)
 
 
 def test_pre_shape_opens_to_width_plus_margin():
     g = PandaGripper(pregrasp_margin_m=0.01).close_on(box_cloud(), top_down(), 0.01)
-    assert g is not None and g.pregrasp_width_m == pytest.approx(0.05, abs=1e-6)
+    assert g is not None and opening_m(g.pregrasp_joint_positions) == pytest.approx(0.05, abs=1e-6)
 
 
 def test_sampler_generates_135_attempts_and_refines():

@@ -10,8 +10,9 @@ import pytest
 
 from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.protocols import GroundTruthKeypoints, KeypointDetector
-from taskgrasp_core.types import Grasp, Keypoints3D, KeypointSchema, Observation, SurfaceCloud
+from taskgrasp_core.types import Keypoints3D, KeypointSchema, Observation, SurfaceCloud
 from taskgrasp_plugins.constraints.criteria import taskgrasp_register_grasp_filters
+from taskgrasp_plugins.grippers.panda_spec import panda_grasp
 from taskgrasp_plugins.grippers.sampling import taskgrasp_register_samplers
 from taskgrasp_plugins.keypoints.oracle import taskgrasp_register_keypoint_detectors
 
@@ -124,11 +125,11 @@ def test_more_rounds_of_seeds_when_few_candidates_pass():
     cloud = _line_cloud()
 
     class Jaw:
-        spec = type("S", (), {"max_width_m": 0.08})()
+        seed_point_tcp = np.array([0.0, 0.04, 0.0])
 
         def close_on(self, cloud, T, support_z_m):
             c = T[:3, 3][None]
-            return Grasp(T, 0.01, c, np.array([[0, 0, 1.0]]), np.array([[0, 0, -1.0]]))
+            return panda_grasp(T, 0.01, c, np.array([[0, 0, 1.0]]), np.array([[0, 0, -1.0]]))
 
     def score(g):
         from taskgrasp_core.types import ScoredGrasp
@@ -166,7 +167,7 @@ def test_registered_table_filter_rejects_a_hand_below_the_support():
 
     def grasp(z):
         c = np.array([[0.1, 0.0, z]])
-        return Grasp(make_pose(down, (0.1, 0.0, z)), 0.01, c, c * 0 + [0, 0, 1], c * 0)
+        return panda_grasp(make_pose(down, (0.1, 0.0, z)), 0.01, c, c * 0 + [0, 0, 1], c * 0)
 
     assert table(grasp(0.05), ctx) is True
     assert table(grasp(0.005), ctx) is False  # fingertips would reach below the tray floor

@@ -11,7 +11,7 @@ import pytest
 from taskgrasp_core.errors import ConfigError, InputError
 from taskgrasp_core.geometry import make_pose, rotation_about, transform_points
 from taskgrasp_core.scoring import ScoringContext
-from taskgrasp_core.types import Grasp, Keypoints3D, SurfaceCloud
+from taskgrasp_core.types import Keypoints3D, SurfaceCloud
 from taskgrasp_plugins.constraints import task_model as tm
 from taskgrasp_plugins.constraints.exemplar import (
     EXEMPLAR_PARTS,
@@ -30,6 +30,7 @@ from taskgrasp_plugins.constraints.keypoint_frames import (
     link_frame,
     nearest_link,
 )
+from taskgrasp_plugins.grippers.panda_spec import panda_grasp
 from taskgrasp_plugins.objects.library import make_cup, make_screwdriver
 
 
@@ -317,9 +318,11 @@ def test_p3_is_the_geometric_mean_of_the_contacts_task_scores():
     ctx = ScoringContext(
         _cloud(pts), panda_spec(), 0.0, "handover", "x", None, np.array([0.81, 0.25, 0.0])
     )
-    g = Grasp(np.eye(4), 0.02, pts[:2] + 0.001, np.zeros((2, 3)) + [0, 0, 1], np.zeros((2, 3)))
+    g = panda_grasp(
+        np.eye(4), 0.02, pts[:2] + 0.001, np.zeros((2, 3)) + [0, 0, 1], np.zeros((2, 3))
+    )
     assert crit(g, ctx) == pytest.approx(math.sqrt(0.81 * 0.25))  # eq. 5 over k = 2 contacts
-    g3 = Grasp(np.eye(4), 0.02, pts, np.zeros((3, 3)) + [0, 0, 1], np.zeros((3, 3)))
+    g3 = panda_grasp(np.eye(4), 0.02, pts, np.zeros((3, 3)) + [0, 0, 1], np.zeros((3, 3)))
     assert crit(g3, ctx) == 0.0  # one contact on a forbidden point
     no_model = ScoringContext(_cloud(pts), panda_spec(), 0.0, "handover", "x")
     assert crit(g, no_model) is None

@@ -37,7 +37,7 @@ from taskgrasp_core.types import (
     SceneLayout,
     SceneSpec,
 )
-from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+from taskgrasp_plugins.grippers.panda_spec import panda_grasp, panda_gripper_spec
 from taskgrasp_plugins.simulators.common import ARM_LOWER, ARM_UPPER, HOME_Q
 
 BACKENDS: dict[str, tuple[str, str]] = {
@@ -121,7 +121,7 @@ def top_down_grasp(T_world_obj: np.ndarray, offset_obj: tuple[float, float] = (0
     p[2] = LAYOUT.support_z_m + 0.025
     R = T_world_obj[:3, :3] @ R_TOP_DOWN
     empty = np.zeros((0, 3))
-    return Grasp(make_pose(R, p), BOX_SIZE_M[0], empty, empty, empty)
+    return panda_grasp(make_pose(R, p), BOX_SIZE_M[0], empty, empty, empty)
 
 
 @pytest.fixture(params=sorted(BACKENDS))

@@ -35,7 +35,7 @@ from taskgrasp_core.types import (
     SceneLayout,
     SceneSpec,
 )
-from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+from taskgrasp_plugins.grippers.panda_spec import panda_grasp, panda_gripper_spec
 from taskgrasp_plugins.simulators.common import HOME_Q, panda_urdf_path
 from taskgrasp_plugins.simulators.mujoco_panda import (
     PARK_Q,
@@ -92,7 +92,7 @@ def top_down_grasp(T_world_obj: np.ndarray, offset_world_m: np.ndarray | None = 
     R = np.column_stack([np.cross(y, z), y, z])
     p = T_world_obj[:3, 3] + (np.zeros(3) if offset_world_m is None else offset_world_m)
     empty = np.zeros((0, 3))
-    return Grasp(make_pose(R, p), float(SIZE_M[0]), empty, empty, empty)
+    return panda_grasp(make_pose(R, p), float(SIZE_M[0]), empty, empty, empty)
 
 
 def box_surface_distance_m(points_obj: np.ndarray) -> np.ndarray:
