@@ -1,0 +1,415 @@
+"""Eigengrasp closing of any hand described by a ``hand.yaml`` (Ciocarlie 2007; paper III-D).
+
+From the pre-shape, the hand moves along its closing eigengrasp. Each finger stops where it
+first touches the cloud (its links come within ``contact_band_m`` of a cloud point), as the
+BarrettHand's breakaway clutches stop a finger whose proximal link is blocked while the others
+go on; a hand with a spread eigengrasp tries several spread amplitudes and keeps the closing
+with the most contacts. A candidate is rejected when any link starts inside the cloud
+(``collision``), any part of the hand goes below the support plane (``support``), or fewer
+than two fingers touch the object with a contact link (``no contact``).
+
+Everything is in the hand (root link) frame; each closing is computed for all steps of the
+eigengrasp at once (batched forward kinematics, one KD-tree query per finger), then bisected
+to ``contact_band_m / 2`` around the first touching step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from taskgrasp_core.errors import ConfigError
+from taskgrasp_core.geometry import invert, transform_points
+from taskgrasp_core.hands import LinkGeometry, link_geometry, link_poses, load_hand
+from taskgrasp_core.hookspecs import hookimpl
+from taskgrasp_core.types import Grasp, GripperSpec, SurfaceCloud
+
+Float = NDArray[np.float64]
+HANDS_DIR = Path(__file__).resolve().parent / "hands"
+
+
+class BandGrid:
+    """Voxels within ``band_m`` of a cloud, built once per cloud: whether a point touches
+    the cloud is one array lookup (a KD-tree query per link point and closing step cost
+    more than the rest of the closing together).
+
+    Args:
+        points_world: (N, 3) cloud points.
+        band_m: contact band.
+        voxel_m: voxel edge (half the band by default).
+    """
+
+    def __init__(self, points_world: Float, band_m: float, voxel_m: float | None = None) -> None:
+        from scipy.ndimage import binary_dilation
+
+        self.voxel_m = voxel_m or band_m / 2.0
+        r = int(np.ceil(band_m / self.voxel_m))
+        self.origin = points_world.min(axis=0) - (r + 1) * self.voxel_m
+        idx = np.floor((points_world - self.origin) / self.voxel_m).astype(np.int64)
+        shape = idx.max(axis=0) + r + 2
+        occ = np.zeros(tuple(int(v) for v in shape), dtype=bool)
+        occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+        g = np.arange(-r, r + 1)
+        ball = (g[:, None, None] ** 2 + g[None, :, None] ** 2 + g[None, None, :] ** 2) <= r * r
+        self.mask = binary_dilation(occ, structure=ball)
+        self.shape = np.array(self.mask.shape)
+
+    def touches(self, points_world: Float) -> NDArray[np.bool_]:
+        """Mask of ``points_world`` (..., 3) within the band of the cloud."""
+        idx = np.floor((points_world - self.origin) / self.voxel_m).astype(np.int64)
+        inside = np.all((idx >= 0) & (idx < self.shape), axis=-1)
+        out = np.zeros(points_world.shape[:-1], dtype=bool)
+        i = idx[inside]
+        out[inside] = self.mask[i[:, 0], i[:, 1], i[:, 2]]
+        return out
+
+
+class EigengraspHand:
+    """A hand from its description, closed along its eigengrasps against a point cloud.
+
+    Args:
+        description: path of the hand's ``hand.yaml``, or the name of a shipped hand
+            (``plugins/grippers/hands/<name>/hand.yaml``).
+        contact_band_m: a link this close to a cloud point touches it.
+        collision_margin_m: a cloud point this far inside a link's convex piece at the
+            pre-shape is a collision.
+        close_steps: coarse steps along the closing eigengrasp (then bisected).
+        bisections: bisection steps around the first touching step.
+        spread_values: fractions of the spread eigengrasp's range to try (hands with two
+            eigengrasps).
+        point_spacing_m: spacing of the surface points of the links.
+        max_force_n: finger force; None takes the description's.
+    """
+
+    def __init__(
+        self,
+        *,
+        description: str = "barrett",
+        contact_band_m: float = 0.002,
+        collision_margin_m: float = 0.001,
+        close_steps: int = 24,
+        bisections: int = 4,
+        spread_values: Sequence[float] = (0.0, 0.5, 1.0),
+        point_spacing_m: float = 0.004,
+        max_force_n: float | None = None,
+    ) -> None:
+        path = Path(description)
+        if not path.suffix:
+            path = HANDS_DIR / description / "hand.yaml"
+        if not path.is_file():
+            shipped = sorted(p.parent.name for p in HANDS_DIR.glob("*/hand.yaml"))
+            raise ConfigError(
+                f"gripper.description: {description!r} is neither a hand description file nor "
+                f"a shipped hand ({', '.join(shipped)})"
+            )
+        if contact_band_m <= 0 or close_steps < 2 or bisections < 0 or point_spacing_m <= 0:
+            raise ConfigError(
+                "gripper: need contact_band_m > 0, close_steps >= 2, bisections >= 0 and "
+                f"point_spacing_m > 0; got {contact_band_m}, {close_steps}, {bisections}, "
+                f"{point_spacing_m}"
+            )
+        spec = load_hand(path)
+        if max_force_n is not None:
+            from dataclasses import replace
+
+            spec = replace(spec, max_force_n=float(max_force_n))
+        self.spec: GripperSpec = spec
+        self.contact_band_m = contact_band_m
+        self.collision_margin_m = collision_margin_m
+        self.close_steps = close_steps
+        self.bisections = bisections
+        self.spread_values = tuple(float(v) for v in spread_values)
+        self.geometry: dict[str, LinkGeometry] = link_geometry(spec, point_spacing_m)
+        self.last_rejection = ""
+        self._grid: tuple[SurfaceCloud, BandGrid] | None = None
+        self._closing = self._closing_joints()
+        self._reach_m = self._reach()
+        self.seed_point_tcp = self._seed_point()
+
+    # -- set-up ------------------------------------------------------------------------------
+
+    def _closing_joints(self) -> dict[str, NDArray[np.int64]]:
+        """Per finger, the indices of its joints that the closing eigengrasp moves."""
+        spec = self.spec
+        index = {n: i for i, n in enumerate(spec.joint_names)}
+        moving = np.abs(spec.eigengrasps[spec.close_eigengrasp]) > 0
+        for i, j in enumerate(spec.joints):  # followers of a closing joint close too
+            if j.mimic is not None and moving[index[j.mimic]]:
+                moving[i] = True
+        return {
+            f.name: np.array([index[n] for n in f.joints if moving[index[n]]], dtype=np.int64)
+            for f in spec.fingers
+        }
+
+    def _reach(self) -> float:
+        """Radius around the hand origin that the hand covers in any closing posture."""
+        lo, hi = self.spec.amplitude_range[self.spec.close_eigengrasp]
+        r = 0.0
+        for frac in (0.0, 0.5, 1.0):
+            a = self.spec.open_amplitudes()
+            a[self.spec.close_eigengrasp] = lo + frac * (hi - lo)
+            for pts in self._points_at(self.spec.posture(a)[None]).values():
+                r = max(r, float(np.linalg.norm(pts, axis=-1).max()))
+        return r + 0.01
+
+    def _seed_point(self) -> Float:
+        """The first finger's inner surface point nearest the approach axis, in the open hand
+        (TCP frame): the sampler puts it against the seed."""
+        spec = self.spec
+        q = spec.posture(spec.open_amplitudes())[None]
+        f = spec.fingers[0]
+        pts = np.concatenate(
+            [self._points_at(q, f.contact_links)[link][0] for link in f.contact_links]
+        )
+        T_tcp_hand = invert(spec.T_hand_tcp)
+        p = transform_points(T_tcp_hand, pts)
+        side = np.sign(np.median(p[:, 1])) or 1.0
+        inner = p[np.argmin(np.abs(p[:, 1]) + 10.0 * np.abs(p[:, 0]))]
+        return np.array([0.0, side * abs(float(inner[1])), 0.0])
+
+    def _points_at(self, q: Float, links: Sequence[str] | None = None) -> dict[str, Float]:
+        """Surface points of ``links`` (all with geometry) at postures ``q`` (B, D), hand
+        frame: ``{link: (B, M, 3)}``."""
+        poses = link_poses(self.spec, q)
+        out = {}
+        for link in links if links is not None else self.geometry:
+            if link not in self.geometry:
+                continue
+            T = poses[link]
+            out[link] = (
+                np.einsum("bij,mj->bmi", T[:, :3, :3], self.geometry[link].points)
+                + T[:, None, :3, 3]
+            )
+        return out
+
+    # -- closing -----------------------------------------------------------------------------
+
+    def close_on(
+        self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
+    ) -> Grasp | None:
+        """Close from the pre-shape at ``T_world_gripper``; None (with ``last_rejection``) if
+        it collides, reaches below the support, or touches with fewer than two fingers."""
+        spec = self.spec
+        T_world_gripper = np.asarray(T_world_gripper, dtype=np.float64)
+        T_world_hand = T_world_gripper @ invert(spec.T_hand_tcp)
+        p_hand = transform_points(invert(T_world_hand), cloud.points_world)
+        near = np.flatnonzero(np.linalg.norm(p_hand, axis=1) <= self._reach_m)
+        if len(near) < 2:
+            self.last_rejection = "no contact"
+            return None
+        pts, normals = p_hand[near], cloud.normals_world[near]
+        tree = cKDTree(pts)
+        if self._grid is None or self._grid[0] is not cloud:
+            self._grid = (cloud, BandGrid(cloud.points_world, self.contact_band_m))
+        self._band = self._grid[1]
+        self._T_world_hand = T_world_hand
+        support_hand = (T_world_hand, support_z_m)
+        best: tuple[tuple[int, float], Grasp] | None = None
+        reasons: list[str] = []
+        for spread in self._spreads():
+            result = self._close_once(spread, pts, normals, tree, support_hand, near, cloud)
+            if isinstance(result, str):
+                reasons.append(result)
+                continue
+            grasp = result
+            key = (len(grasp.contacts_world), -float(np.abs(spread).sum()))
+            if best is None or key > best[0]:
+                best = (key, grasp)
+        if best is None:
+            # The most telling reason: a collision or support hit before a missing contact.
+            for reason in ("collision", "support", "no contact"):
+                if reason in reasons:
+                    self.last_rejection = reason
+                    break
+            return None
+        self.last_rejection = ""
+        return best[1]
+
+    def _spreads(self) -> list[Float]:
+        """Amplitude vectors of the pre-shapes to try (one per spread value)."""
+        spec = self.spec
+        base = spec.open_amplitudes()
+        others = [i for i in range(len(spec.eigengrasp_names)) if i != spec.close_eigengrasp]
+        if not others:
+            return [base]
+        out = []
+        for frac in self.spread_values:
+            a = base.copy()
+            for i in others:
+                lo, hi = spec.amplitude_range[i]
+                a[i] = lo + frac * (hi - lo)
+            out.append(a)
+        return out
+
+    def _lowest_z(self, q: Float, T_world_hand: Float) -> float:
+        """Lowest world z of the hand's surface points at postures ``q`` (B, D)."""
+        z = np.inf
+        for p in self._points_at(q).values():
+            world_z = p @ T_world_hand[2, :3] + T_world_hand[2, 3]
+            z = min(z, float(world_z.min()))
+        return z
+
+    def _close_once(
+        self,
+        a0: Float,
+        pts: Float,
+        normals: Float,
+        tree: cKDTree,
+        support_hand: tuple[Float, float],
+        near: NDArray[np.int64],
+        cloud: SurfaceCloud,
+    ) -> Grasp | str:
+        spec = self.spec
+        T_world_hand, support_z_m = support_hand
+        q0 = spec.posture(a0)
+        poses0 = link_poses(spec, q0[None])
+        for link, geom in self.geometry.items():
+            local = transform_points(invert(poses0[link][0]), pts)
+            if np.any(geom.inside(local, -self.collision_margin_m)):
+                return "collision"
+        if self._lowest_z(q0[None], T_world_hand) < support_z_m:
+            return "support"
+
+        ci = spec.close_eigengrasp
+        lo, hi = spec.amplitude_range[ci]
+        steps = np.linspace(lo, hi, self.close_steps)
+        fingers = spec.fingers
+        # Coarse pass: every finger at every step, from one batched forward kinematics.
+        a = np.repeat(a0[None], len(steps), axis=0)
+        a[:, ci] = steps
+        touch, _ = self._touching(spec.posture(a), tree)  # (S, F)
+        free = np.full(len(fingers), np.nan)
+        hit = np.full(len(fingers), np.nan)
+        for f in range(len(fingers)):
+            k = np.flatnonzero(touch[:, f])
+            if len(k):
+                hit[f] = steps[k[0]]
+                free[f] = steps[k[0] - 1] if k[0] > 0 else steps[0]
+        touching = ~np.isnan(hit)
+        # Bisection of every touching finger at once: their chains are independent, so one
+        # joint vector holds each finger at its own amplitude.
+        for _ in range(self.bisections):
+            if not np.any(touching):
+                break
+            mid = np.where(touching, 0.5 * (free + hit), hi)
+            t, _ = self._touching(self._mixed(a0, mid)[None], tree)
+            t = t[0]
+            hit = np.where(touching & t, mid, hit)
+            free = np.where(touching & ~t, mid, free)
+        stop = np.where(touching, hit, hi)  # a finger that touches nothing closes fully
+        q_final = self._mixed(a0, stop)
+        _, nearest_link = self._touching(q_final[None], tree)
+        q_press = self._mixed(a0, np.minimum(hi, stop + 0.02 * (hi - lo)))
+        contacts, contact_normals, directions, links, names = [], [], [], [], []
+        for f, finger in enumerate(fingers):
+            link = nearest_link[0][f]
+            if not touching[f] or link is None or link not in finger.contact_links:
+                continue  # no contact, or stopped by a link that cannot hold (a knuckle's back)
+            contact = self._contact(link, q_final, q_press, pts, normals, tree)
+            if contact is None:
+                continue
+            c_hand, n_world, d_hand = contact
+            contacts.append(transform_points(T_world_hand, c_hand[None])[0])
+            contact_normals.append(n_world)
+            directions.append(T_world_hand[:3, :3] @ d_hand)
+            links.append(link)
+            names.append(finger.name)
+        if len(contacts) < 2:
+            return "no contact"
+        if self._lowest_z(q_final[None], T_world_hand) < support_z_m:
+            return "support"
+        a_final = a0.copy()
+        a_final[ci] = float(np.mean(stop[touching]))  # fingers stop at different amplitudes
+        return Grasp(
+            T_world_gripper=T_world_hand @ spec.T_hand_tcp,
+            amplitudes=a_final,
+            joint_positions=q_final,
+            contacts_world=np.array(contacts),
+            contact_normals_world=np.array(contact_normals),
+            finger_directions_world=np.array(directions),
+            contact_links=tuple(links),
+            contact_fingers=tuple(names),
+            pregrasp_amplitudes=a0,
+            pregrasp_joint_positions=q0,
+        )
+
+    def _mixed(self, a0: Float, close: Float) -> Float:
+        """One joint vector with finger f's closing joints at closing amplitude ``close[f]``
+        (the other eigengrasps at ``a0``)."""
+        spec = self.spec
+        a = np.repeat(a0[None], len(close), axis=0)
+        a[:, spec.close_eigengrasp] = close
+        per_finger = spec.posture(a)  # (F, D)
+        q = spec.posture(a0).copy()
+        for f, finger in enumerate(spec.fingers):
+            joints = self._closing[finger.name]
+            q[joints] = per_finger[f, joints]
+        return spec.follow_mimics(q)
+
+    def _touching(
+        self, q: Float, tree: cKDTree
+    ) -> tuple[NDArray[np.bool_], list[list[str | None]]]:
+        """For postures ``q`` (B, D): whether each finger (B, F) has a link within the band of
+        the cloud, and which of its links comes nearest."""
+        spec = self.spec
+        b = len(q)
+        points = self._points_at(q, [link for f in spec.fingers for link in f.links])
+        R, t = self._T_world_hand[:3, :3], self._T_world_hand[:3, 3]
+        dist: dict[str, Float] = {}
+        for link, p in points.items():
+            hits = self._band.touches(p @ R.T + t)  # (B, M)
+            # 0 where the link touches, the number of its points otherwise: the nearest
+            # link of a finger is the touching one with the most points in the band.
+            dist[link] = np.where(hits.any(axis=1), -hits.sum(axis=1), np.inf)
+        touch = np.zeros((b, len(spec.fingers)), dtype=bool)
+        nearest: list[list[str | None]] = [[None] * len(spec.fingers) for _ in range(b)]
+        for f, finger in enumerate(spec.fingers):
+            links = [link for link in finger.links if link in dist]
+            if not links:
+                continue
+            d = np.stack([dist[link] for link in links], axis=1)  # (B, L)
+            touch[:, f] = np.isfinite(d.min(axis=1))
+            best = d.argmin(axis=1)
+            for i in range(b):
+                if np.isfinite(d[i, best[i]]):
+                    nearest[i][f] = links[best[i]]
+        return touch, nearest
+
+    def _contact(
+        self, link: str, q: Float, q_press: Float, pts: Float, normals: Float, tree: cKDTree
+    ) -> tuple[Float, Float, Float] | None:
+        """Contact of ``link`` at posture ``q``: the mean of the cloud points within the band
+        (hand frame), their median normal (world) and the link's pressing direction (hand
+        frame: the motion of its touching points from ``q`` to ``q_press``)."""
+        p = self._points_at(q[None], [link])[link][0]
+        near = tree.query_ball_point(p, self.contact_band_m * 1.5)
+        touching = np.flatnonzero([len(n) > 0 for n in near])
+        if len(touching) == 0:
+            return None
+        cloud_idx = np.unique(
+            np.concatenate([np.asarray(near[i], dtype=np.int64) for i in touching])
+        )
+        c = pts[cloud_idx].mean(axis=0)
+        n = np.median(normals[cloud_idx], axis=0)
+        n_norm = np.linalg.norm(n)
+        if n_norm < 1e-9:
+            return None
+        p2 = self._points_at(q_press[None], [link])[link][0]
+        motion = (p2[touching] - p[touching]).mean(axis=0)
+        m_norm = np.linalg.norm(motion)
+        if m_norm < 1e-9:  # at the end of its range: the finger presses toward the contact
+            motion = c - p[touching].mean(axis=0)
+            m_norm = np.linalg.norm(motion)
+            if m_norm < 1e-9:
+                return None
+        return c, n / n_norm, motion / m_norm
+
+
+@hookimpl
+def taskgrasp_register_grippers() -> dict[str, type]:
+    """Any hand from its description file, as ``gripper: {name: eigengrasp}``."""
+    return {"eigengrasp": EigengraspHand}
