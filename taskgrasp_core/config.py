@@ -126,6 +126,7 @@ class OutputConf:
 
     cloud_ply: bool = True
     scene_png: bool = True
+    candidates_png: bool = True  # the best five candidates with the hand's geometry
     views_png: bool = False
 
 

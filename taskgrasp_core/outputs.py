@@ -324,6 +324,10 @@ def taskgrasp_trial_finished(record: TrialRecord, run_dir: Path) -> None:
         img = scene_picture(record)
         if img is not None:
             cv2.imwrite(str(run_dir / "scene.png"), img[:, :, ::-1])
+    if out.candidates_png:
+        from taskgrasp_core.grasp_figure import write_candidates_png
+
+        write_candidates_png(record, run_dir / "candidates.png")
     if out.views_png:
         for v in record.views:
             cv2.imwrite(str(run_dir / f"{v.camera.name}_rgb.png"), v.rgb[:, :, ::-1])

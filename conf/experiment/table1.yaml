@@ -18,6 +18,7 @@ constraints:
       dustpan/tool_use: screwdriver/tool_use
 output:
   scene_png: false
+  candidates_png: false
   cloud_ply: false
 hydra:
   sweeper:

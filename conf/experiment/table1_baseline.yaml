@@ -11,6 +11,7 @@ task:
   also_judge: [handover, tool_use]
 output:
   scene_png: false
+  candidates_png: false
   cloud_ply: false
 hydra:
   sweeper:
