@@ -434,6 +434,7 @@ class LinkGeometry:
 
     Attributes:
         points: (M, 3) points on the hulls' surfaces, about ``spacing_m`` apart.
+        dense_points: every hull vertex and surface sample, before thinning.
         halfspaces: list of (F, 4) arrays ``[n | d]`` with ``n . p + d <= 0`` inside a piece.
     """
 
@@ -442,6 +443,7 @@ class LinkGeometry:
 
         pts: list[Float] = []
         self.halfspaces: list[Float] = []
+        self.boxes: list[tuple[Float, Float]] = []
         for v in pieces:
             try:
                 hull = ConvexHull(v)
@@ -449,14 +451,36 @@ class LinkGeometry:
                 pts.append(v)
                 continue
             self.halfspaces.append(np.asarray(hull.equations, dtype=np.float64))
+            self.boxes.append((v.min(axis=0), v.max(axis=0)))
             pts.append(_sample_hull(v[hull.vertices], hull, spacing_m))
-        self.points = np.concatenate(pts) if pts else np.zeros((0, 3))
+        points = np.concatenate(pts) if pts else np.zeros((0, 3))
+        self.dense_points = points  # every sample and hull vertex, before thinning
+        # Pieces of a decomposition overlap: a point deep inside another piece can never be
+        # the first to touch anything. One point per voxel of the spacing is enough.
+        if len(self.halfspaces) > 1:
+            points = points[~self.inside(points, -0.5 * spacing_m)]
+        if len(points):
+            keys = np.floor(points / spacing_m).astype(np.int64)
+            _, first = np.unique(keys, axis=0, return_index=True)
+            points = points[np.sort(first)]
+        self.points = points
+        all_v = np.concatenate(pieces) if pieces else np.zeros((1, 3))
+        self.center = 0.5 * (all_v.min(axis=0) + all_v.max(axis=0))
+        self.radius = float(np.linalg.norm(all_v - self.center, axis=1).max())
 
     def inside(self, points: Float, margin_m: float = 0.0) -> NDArray[np.bool_]:
-        """Mask of ``points`` (N, 3, link frame) inside any piece grown by ``margin_m``."""
+        """Mask of ``points`` (N, 3, link frame) inside any piece grown by ``margin_m``.
+
+        Only points in a piece's bounding box (grown by the margin) meet its half-spaces,
+        so a link far from most of the cloud costs little.
+        """
         out = np.zeros(len(points), dtype=bool)
-        for eq in self.halfspaces:
-            out |= np.all(points @ eq[:, :3].T + eq[:, 3] <= margin_m, axis=1)
+        grow = max(margin_m, 0.0)
+        for eq, (lo, hi) in zip(self.halfspaces, self.boxes, strict=True):
+            cand = np.flatnonzero(np.all((points >= lo - grow) & (points <= hi + grow), axis=1))
+            if len(cand):
+                p = points[cand]
+                out[cand[np.all(p @ eq[:, :3].T + eq[:, 3] <= margin_m, axis=1)]] = True
         return out
 
 

@@ -91,10 +91,10 @@ class EigengraspHand:
         description: str = "barrett",
         contact_band_m: float = 0.002,
         collision_margin_m: float = 0.001,
-        close_steps: int = 24,
-        bisections: int = 4,
+        close_steps: int = 12,
+        bisections: int = 5,
         spread_values: Sequence[float] = (0.0, 0.5, 1.0),
-        point_spacing_m: float = 0.004,
+        point_spacing_m: float = 0.005,
         max_force_n: float | None = None,
     ) -> None:
         path = Path(description)
@@ -127,6 +127,8 @@ class EigengraspHand:
         self.last_rejection = ""
         self._grid: tuple[SurfaceCloud, BandGrid] | None = None
         self._closing = self._closing_joints()
+        self._finger_links = [link for f in spec.fingers for link in f.links]
+        self._moving = self._moving_links()
         self._reach_m = self._reach()
         self.seed_point_tcp = self._seed_point()
 
@@ -143,6 +145,19 @@ class EigengraspHand:
         return {
             f.name: np.array([index[n] for n in f.joints if moving[index[n]]], dtype=np.int64)
             for f in spec.fingers
+        }
+
+    def _moving_links(self) -> set[str]:
+        """Finger links whose pose changes along the closing eigengrasp."""
+        spec = self.spec
+        ci = spec.close_eigengrasp
+        a = np.repeat(spec.open_amplitudes()[None], 2, axis=0)
+        a[:, ci] = spec.amplitude_range[ci]
+        poses = link_poses(spec, spec.posture(a))
+        return {
+            link
+            for link in self._finger_links
+            if not np.allclose(poses[link][0], poses[link][1], atol=1e-9)
         }
 
     def _reach(self) -> float:
@@ -162,8 +177,13 @@ class EigengraspHand:
         spec = self.spec
         q = spec.posture(spec.open_amplitudes())[None]
         f = spec.fingers[0]
+        poses = link_poses(spec, q)
         pts = np.concatenate(
-            [self._points_at(q, f.contact_links)[link][0] for link in f.contact_links]
+            [
+                transform_points(poses[link][0], self.geometry[link].dense_points)
+                for link in f.contact_links
+                if link in self.geometry
+            ]
         )
         T_tcp_hand = invert(spec.T_hand_tcp)
         p = transform_points(T_tcp_hand, pts)
@@ -171,19 +191,19 @@ class EigengraspHand:
         inner = p[np.argmin(np.abs(p[:, 1]) + 10.0 * np.abs(p[:, 0]))]
         return np.array([0.0, side * abs(float(inner[1])), 0.0])
 
-    def _points_at(self, q: Float, links: Sequence[str] | None = None) -> dict[str, Float]:
-        """Surface points of ``links`` (all with geometry) at postures ``q`` (B, D), hand
-        frame: ``{link: (B, M, 3)}``."""
+    def _points_at(
+        self, q: Float, links: Sequence[str] | None = None, T_base: Float | None = None
+    ) -> dict[str, Float]:
+        """Surface points of ``links`` (all with geometry) at postures ``q`` (B, D), in the
+        hand frame, or in the frame ``T_base`` maps the hand frame to: ``{link: (B, M, 3)}``."""
         poses = link_poses(self.spec, q)
         out = {}
         for link in links if links is not None else self.geometry:
             if link not in self.geometry:
                 continue
-            T = poses[link]
-            out[link] = (
-                np.einsum("bij,mj->bmi", T[:, :3, :3], self.geometry[link].points)
-                + T[:, None, :3, 3]
-            )
+            T = poses[link] if T_base is None else T_base @ poses[link]
+            pts = self.geometry[link].points
+            out[link] = np.einsum("bij,mj->bmi", T[:, :3, :3], pts) + T[:, None, :3, 3]
         return out
 
     # -- closing -----------------------------------------------------------------------------
@@ -216,7 +236,11 @@ class EigengraspHand:
                 reasons.append(result)
                 continue
             grasp = result
-            key = (len(grasp.contacts_world), -float(np.abs(spread).sum()))
+            # More contacts first, then fingers that press straight into the surface.
+            press = -np.einsum(
+                "ij,ij->i", grasp.finger_directions_world, grasp.contact_normals_world
+            )
+            key = (len(grasp.contacts_world), float(press.mean()))
             if best is None or key > best[0]:
                 best = (key, grasp)
         if best is None:
@@ -268,7 +292,12 @@ class EigengraspHand:
         q0 = spec.posture(a0)
         poses0 = link_poses(spec, q0[None])
         for link, geom in self.geometry.items():
-            local = transform_points(invert(poses0[link][0]), pts)
+            T = poses0[link][0]
+            centre = T[:3, :3] @ geom.center + T[:3, 3]
+            close = np.flatnonzero(np.linalg.norm(pts - centre, axis=1) <= geom.radius)
+            if len(close) == 0:
+                continue
+            local = transform_points(invert(T), pts[close])
             if np.any(geom.inside(local, -self.collision_margin_m)):
                 return "collision"
         if self._lowest_z(q0[None], T_world_hand) < support_z_m:
@@ -357,14 +386,20 @@ class EigengraspHand:
         the cloud, and which of its links comes nearest."""
         spec = self.spec
         b = len(q)
-        points = self._points_at(q, [link for f in spec.fingers for link in f.links])
-        R, t = self._T_world_hand[:3, :3], self._T_world_hand[:3, 3]
+        # Links the closing does not move (a knuckle on the spread joint) are tested once:
+        # every row of ``q`` shares its spread.
+        moving = [link for link in self._finger_links if link in self._moving]
+        static = [link for link in self._finger_links if link not in self._moving]
         dist: dict[str, Float] = {}
-        for link, p in points.items():
-            hits = self._band.touches(p @ R.T + t)  # (B, M)
-            # 0 where the link touches, the number of its points otherwise: the nearest
-            # link of a finger is the touching one with the most points in the band.
-            dist[link] = np.where(hits.any(axis=1), -hits.sum(axis=1), np.inf)
+        for rows, links in ((q, moving), (q[:1], static)):
+            if not links:
+                continue
+            for link, p in self._points_at(rows, links, self._T_world_hand).items():
+                hits = self._band.touches(p)  # (B or 1, M)
+                # -(points in the band) where the link touches, inf elsewhere: the nearest
+                # link of a finger is the touching one with the most points in the band.
+                d = np.where(hits.any(axis=1), -hits.sum(axis=1), np.inf)
+                dist[link] = np.broadcast_to(d, (b,)) if len(d) == 1 else d
         touch = np.zeros((b, len(spec.fingers)), dtype=bool)
         nearest: list[list[str | None]] = [[None] * len(spec.fingers) for _ in range(b)]
         for f, finger in enumerate(spec.fingers):

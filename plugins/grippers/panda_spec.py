@@ -1,10 +1,9 @@
 """Geometry of the Franka Hand (pybullet_data's panda.urdf), as a :class:`GripperSpec`.
 
-The description (``hands/panda/hand.yaml`` once shipped; until then the same mapping here)
-names panda.urdf's hand links: the root ``panda_hand`` (bolted to ``panda_link8`` at -45
-degrees about z), two prismatic finger joints of 0..0.04 m each (the second mimics the first)
-and one eigengrasp, ``close``: amplitude a closes each finger by a from fully open, so the
-opening between the pads is 2 (0.04 - a).
+The description (``hands/panda/hand.yaml``) names panda.urdf's hand links: the root
+``panda_hand`` (bolted to ``panda_link8`` at -45 degrees about z), two prismatic finger
+joints of 0..0.04 m each (the second mimics the first) and one eigengrasp, ``close``:
+amplitude a closes each finger by a from fully open, so the pads are 2 (0.04 - a) apart.
 
 Measured from the URDF and its collision meshes: the finger joints sit 0.0584 m in front of the
 ``panda_hand`` frame; each finger mesh spans x in [-0.0105, 0.0105], y in [0, 0.0264] (outward
@@ -16,13 +15,13 @@ planner (``panda.py``) uses these as boxes.
 
 from __future__ import annotations
 
-import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from taskgrasp_core.hands import spec_from_description
+from taskgrasp_core.hands import load_hand
 from taskgrasp_core.types import Box, Grasp, GripperSpec
 
 TCP_OFFSET_M = 0.1034
@@ -41,57 +40,17 @@ FINGER_PAD = Box(
 )
 
 
-def panda_description(max_force_n: float = 70.0) -> dict[str, Any]:
-    """The Franka Hand's description mapping (the format of docs/hands.md)."""
-    return {
-        "format": "taskgrasp-hand",
-        "version": 1,
-        "name": "panda",
-        "urdf_package": "pybullet_data",
-        "urdf": "franka_panda/panda.urdf",
-        "root_link": "panda_hand",
-        "mount": {"xyz": [0, 0, 0], "rpy": [0, 0, -math.pi / 4]},
-        "tcp": {"xyz": [0, 0, TCP_OFFSET_M], "rpy": [0, 0, 0]},
-        "joints": [
-            {"name": "panda_finger_joint1", "actuated": True},
-            {
-                "name": "panda_finger_joint2",
-                "actuated": False,
-                "mimic": {"joint": "panda_finger_joint1", "multiplier": 1.0, "offset": 0.0},
-            },
-        ],
-        # Franka: 70 N continuous grip force; the position gain makes a 1 mm error ask 3 N.
-        "actuators": {"panda_finger_joint1": {"kp": 3000.0, "force_limit": max_force_n}},
-        "eigengrasps": {
-            "names": ["close"],
-            "origin": [FINGER_MAX_M, FINGER_MAX_M],
-            "basis": [[-1.0, -1.0]],
-            "amplitude_range": [[0.0, FINGER_MAX_M]],
-            "close": "close",
-        },
-        "fingers": [
-            {
-                "name": "left",
-                "joints": ["panda_finger_joint1"],
-                "links": ["panda_leftfinger"],
-                "contact_links": ["panda_leftfinger"],
-            },
-            {
-                "name": "right",
-                "joints": ["panda_finger_joint2"],
-                "links": ["panda_rightfinger"],
-                "contact_links": ["panda_rightfinger"],
-            },
-        ],
-        "palm_links": ["panda_hand"],
-        "max_force_n": max_force_n,
-        "source": "pybullet_data franka_panda/panda.urdf; Franka Hand data sheet (70 N)",
-    }
+DESCRIPTION = Path(__file__).resolve().parent / "hands" / "panda" / "hand.yaml"
 
 
 def panda_gripper_spec(max_force_n: float = 70.0) -> GripperSpec:
-    """The Panda parallel jaw; ``max_force_n`` is the continuous grip force (70 N per Franka)."""
-    return spec_from_description(panda_description(max_force_n), Path(__file__))
+    """The Panda parallel jaw from its description; ``max_force_n`` is the continuous grip
+    force (70 N per Franka), also the finger actuator's force limit."""
+    spec = load_hand(DESCRIPTION)
+    if max_force_n == spec.max_force_n:
+        return spec
+    joints = tuple(replace(j, force_limit=max_force_n) if j.actuated else j for j in spec.joints)
+    return replace(spec, max_force_n=max_force_n, joints=joints)
 
 
 def opening_m(joint_positions: Any) -> float:

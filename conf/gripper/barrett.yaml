@@ -1,0 +1,11 @@
+# BarrettHand BH8-280 (plugins/grippers/hands/barrett/hand.yaml): three fingers, a spread
+# joint, two eigengrasps (spread, close), mounted on the Panda's flange. Any hand with a
+# description file works the same way: name: eigengrasp, description: <name or path>.
+name: eigengrasp
+description: barrett
+contact_band_m: 0.002
+collision_margin_m: 0.001
+close_steps: 12
+bisections: 5
+spread_values: [0.0, 0.5, 1.0]
+point_spacing_m: 0.005
