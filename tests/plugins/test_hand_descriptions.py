@@ -651,17 +651,25 @@ def test_barrett_servo_torque_gives_the_data_sheet_fingertip_force():
 
 
 def test_panda_description_agrees_with_panda_spec():
-    from taskgrasp_plugins.grippers.panda_spec import TCP_OFFSET_M, panda_gripper_spec
+    """The planner's box model of the Franka Hand (panda_spec's measured constants) agrees
+    with the description's kinematics."""
+    from taskgrasp_core.hands import link_poses
+    from taskgrasp_plugins.grippers.panda_spec import (
+        FINGER_BASE_Z_M,
+        MAX_WIDTH_M,
+        TCP_OFFSET_M,
+        panda_gripper_spec,
+    )
 
     hand = load_hand("panda")
     spec = panda_gripper_spec()
     assert hand.desc["tcp"]["xyz"] == pytest.approx([0.0, 0.0, TCP_OFFSET_M])
     np.testing.assert_allclose(spec.T_hand_tcp[:3, 3], hand.desc["tcp"]["xyz"])
     assert hand.desc["max_force_n"] == spec.max_force_n
-    origin, basis, amp = hand.eigen()
-    # fully open = max width, fully closed = min width (sum of the two finger joints)
-    assert origin.sum() == pytest.approx(spec.max_width_m)
-    assert (origin + basis.T @ amp[:, 1]).sum() == pytest.approx(spec.min_width_m)
-    # the same eigengrasp direction as panda_spec, up to the sign convention
-    np.testing.assert_allclose(np.abs(basis), np.abs(spec.eigengrasps))
+    q_open = spec.posture(spec.open_amplitudes())
+    assert q_open.sum() == pytest.approx(MAX_WIDTH_M)  # fully open: 8 cm between the pads
+    hi = spec.amplitude_range[spec.close_eigengrasp, 1]
+    assert spec.posture([hi]).sum() == pytest.approx(0.0)  # fully closed
+    left = link_poses(spec, q_open[None])["panda_leftfinger"][0]
+    assert left[:3, 3] == pytest.approx([0.0, MAX_WIDTH_M / 2, FINGER_BASE_Z_M])
     assert hand.desc["mount"]["rpy"][2] == pytest.approx(-math.pi / 4)
