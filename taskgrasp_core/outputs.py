@@ -115,7 +115,7 @@ def result_dict(record: TrialRecord) -> dict[str, Any]:
         },
         "task": s.task,
         "sim": s.sim.name,
-        "gripper": s.gripper.name,
+        "gripper": record.gripper.name if record.gripper is not None else s.gripper.name,
         "fusion": s.fusion.name,
         "keypoints_detector": s.keypoints.name,
         "seed": s.seed,
