@@ -435,6 +435,8 @@ class LinkGeometry:
     Attributes:
         points: (M, 3) points on the hulls' surfaces, about ``spacing_m`` apart.
         dense_points: every hull vertex and surface sample, before thinning.
+        hull_vertices: the vertices of the pieces' convex hulls (where a link's lowest point,
+            or its extreme in any direction, lies).
         halfspaces: list of (F, 4) arrays ``[n | d]`` with ``n . p + d <= 0`` inside a piece.
     """
 
@@ -444,6 +446,7 @@ class LinkGeometry:
         pts: list[Float] = []
         self.halfspaces: list[Float] = []
         self.boxes: list[tuple[Float, Float]] = []
+        corners: list[Float] = []
         for v in pieces:
             try:
                 hull = ConvexHull(v)
@@ -452,9 +455,12 @@ class LinkGeometry:
                 continue
             self.halfspaces.append(np.asarray(hull.equations, dtype=np.float64))
             self.boxes.append((v.min(axis=0), v.max(axis=0)))
+            corners.append(v[hull.vertices])
             pts.append(_sample_hull(v[hull.vertices], hull, spacing_m))
         points = np.concatenate(pts) if pts else np.zeros((0, 3))
         self.dense_points = points  # every sample and hull vertex, before thinning
+        # The extreme point of a convex piece in any direction is one of its hull vertices.
+        self.hull_vertices = np.concatenate(corners) if corners else points
         # Pieces of a decomposition overlap: a point deep inside another piece can never be
         # the first to touch anything. One point per voxel of the spacing is enough.
         if len(self.halfspaces) > 1:
@@ -527,4 +533,17 @@ def hand_points_world(
     for link, geom in link_geometry(spec, spacing_m).items():
         T = T_world_hand @ poses[link][0]
         out.append(geom.points @ T[:3, :3].T + T[:3, 3])
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def hand_hull_vertices_world(spec: GripperSpec, q: Any, T_world_gripper: Any) -> Float:
+    """The convex hull vertices of every collision piece of the hand at posture ``q`` (D,)
+    for the TCP at ``T_world_gripper``, world frame (M, 3): enough for any extreme (such as
+    the hand's lowest point), and far fewer than :func:`hand_points_world`."""
+    T_world_hand = np.asarray(T_world_gripper, dtype=np.float64) @ np.linalg.inv(spec.T_hand_tcp)
+    poses = link_poses(spec, np.asarray(q, dtype=np.float64)[None])
+    out = []
+    for link, geom in link_geometry(spec).items():
+        T = T_world_hand @ poses[link][0]
+        out.append(geom.hull_vertices @ T[:3, :3].T + T[:3, 3])
     return np.concatenate(out) if out else np.zeros((0, 3))

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from taskgrasp_core.errors import ConfigError
-from taskgrasp_core.hands import hand_points_world
+from taskgrasp_core.hands import hand_hull_vertices_world
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.scoring import ScoringContext
 from taskgrasp_core.types import Grasp
@@ -113,7 +113,7 @@ class TableClearance:
             q_pre = spec.posture(spec.open_amplitudes())
         floor = context.support_z_m + self.clearance_m
         for q in (q_pre, grasp.joint_positions):
-            z = hand_points_world(spec, q, grasp.T_world_gripper)[:, 2]
+            z = hand_hull_vertices_world(spec, q, grasp.T_world_gripper)[:, 2]
             if z.min() < floor:
                 return False
         return True

@@ -81,6 +81,8 @@ class EigengraspHand:
         bisections: bisection steps around the first touching step.
         spread_values: fractions of the spread eigengrasp's range to try (hands with two
             eigengrasps).
+        preshape_values: fractions of the closing range to start from, most open first: the
+            first whose hand is clear of the cloud and the support is the pre-shape.
         point_spacing_m: spacing of the surface points of the links.
         max_force_n: finger force; None takes the description's.
     """
@@ -94,6 +96,7 @@ class EigengraspHand:
         close_steps: int = 12,
         bisections: int = 5,
         spread_values: Sequence[float] = (0.0, 0.5, 1.0),
+        preshape_values: Sequence[float] = (0.0, 0.3, 0.5),
         point_spacing_m: float = 0.005,
         max_force_n: float | None = None,
     ) -> None:
@@ -123,6 +126,11 @@ class EigengraspHand:
         self.close_steps = close_steps
         self.bisections = bisections
         self.spread_values = tuple(float(v) for v in spread_values)
+        self.preshape_values = tuple(float(v) for v in preshape_values)
+        if not self.preshape_values or not all(0 <= v < 1 for v in self.preshape_values):
+            raise ConfigError(
+                f"gripper.preshape_values: expected fractions in [0, 1), got {preshape_values}"
+            )
         self.geometry: dict[str, LinkGeometry] = link_geometry(spec, point_spacing_m)
         self.last_rejection = ""
         self._grid: tuple[SurfaceCloud, BandGrid] | None = None
@@ -289,22 +297,22 @@ class EigengraspHand:
     ) -> Grasp | str:
         spec = self.spec
         T_world_hand, support_z_m = support_hand
-        q0 = spec.posture(a0)
-        poses0 = link_poses(spec, q0[None])
-        for link, geom in self.geometry.items():
-            T = poses0[link][0]
-            centre = T[:3, :3] @ geom.center + T[:3, 3]
-            close = np.flatnonzero(np.linalg.norm(pts - centre, axis=1) <= geom.radius)
-            if len(close) == 0:
-                continue
-            local = transform_points(invert(T), pts[close])
-            if np.any(geom.inside(local, -self.collision_margin_m)):
-                return "collision"
-        if self._lowest_z(q0[None], T_world_hand) < support_z_m:
-            return "support"
-
         ci = spec.close_eigengrasp
         lo, hi = spec.amplitude_range[ci]
+        # The pre-shape: the most open one in ``preshape_values`` that is clear of the cloud
+        # and of the support (a BarrettHand opened flat reaches 9 cm past its TCP).
+        first = ""  # the most open pre-shape's reason tells most
+        for frac in self.preshape_values:
+            a0 = a0.copy()
+            a0[ci] = lo + frac * (hi - lo)
+            q0 = spec.posture(a0)
+            reason = self._blocked(q0, pts, T_world_hand, support_z_m)
+            if not reason:
+                break
+            first = first or reason
+        else:
+            return first
+        lo = float(a0[ci])
         steps = np.linspace(lo, hi, self.close_steps)
         fingers = spec.fingers
         # Coarse pass: every finger at every step, from one batched forward kinematics.
@@ -365,6 +373,23 @@ class EigengraspHand:
             pregrasp_amplitudes=a0,
             pregrasp_joint_positions=q0,
         )
+
+    def _blocked(self, q0: Float, pts: Float, T_world_hand: Float, support_z_m: float) -> str:
+        """Why the hand cannot start closing at posture ``q0``: ``collision`` (a cloud point
+        inside a link), ``support`` (below the support plane), or "" if it can."""
+        poses0 = link_poses(self.spec, q0[None])
+        for link, geom in self.geometry.items():
+            T = poses0[link][0]
+            centre = T[:3, :3] @ geom.center + T[:3, 3]
+            close = np.flatnonzero(np.linalg.norm(pts - centre, axis=1) <= geom.radius)
+            if len(close) == 0:
+                continue
+            local = transform_points(invert(T), pts[close])
+            if np.any(geom.inside(local, -self.collision_margin_m)):
+                return "collision"
+        if self._lowest_z(q0[None], T_world_hand) < support_z_m:
+            return "support"
+        return ""
 
     def _mixed(self, a0: Float, close: Float) -> Float:
         """One joint vector with finger f's closing joints at closing amplitude ``close[f]``
