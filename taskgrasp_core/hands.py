@@ -302,6 +302,7 @@ def spec_from_description(data: Mapping[str, Any], path: Path) -> GripperSpec:
                 multiplier=1.0 if mimic is None else float(mimic.get("multiplier", 1.0)),
                 offset=0.0 if mimic is None else float(mimic.get("offset", 0.0)),
                 kp=float(act.get("kp", 0.0)),
+                kv=float(act.get("kv", 0.0)),
                 force_limit=float(act.get("force_limit", 0.0)),
             )
         )

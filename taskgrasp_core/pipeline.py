@@ -42,6 +42,7 @@ from taskgrasp_core.scoring import (
     normalised_weights,
 )
 from taskgrasp_core.types import (
+    GripperSpec,
     Keypoints3D,
     ObjectModel,
     Observation,
@@ -312,8 +313,10 @@ def observe_in_simulation(
     registry: Registry,
     sim: SimulatorBackend,
     rng: np.random.Generator,
+    hand: GripperSpec | None = None,
 ) -> Observation:
-    """Make the trial's object, settle it in ``sim`` and render the views.
+    """Make the trial's object, settle it in ``sim`` (with ``hand`` on the arm) and render the
+    views.
 
     The simulator is the observation source: its ground truth is set aside in the observation
     for the oracle and for result.json, never handed to a detector.
@@ -326,7 +329,7 @@ def observe_in_simulation(
         T_init = initial_object_pose(obj, settings, rng)
         record.T_world_obj_initial = T_init
     with _stage(record, "scene"):
-        record.scene = sim.reset(SceneSpec(settings.layout, obj, T_init), settings.seed)
+        record.scene = sim.reset(SceneSpec(settings.layout, obj, T_init, hand), settings.seed)
     with _stage(record, "render"):
         views = sim.render(settings.rig.cameras(settings.layout))
         record.observation = Observation(
@@ -357,7 +360,9 @@ def _run_stages(
             name: str(getattr(crit, "paper_symbol", name))
             for name, crit in planner.criteria.items()
         }
-    observation = observe_in_simulation(record, settings, registry, sim, rng)
+    observation = observe_in_simulation(
+        record, settings, registry, sim, rng, hand=planner.gripper.spec
+    )
     plan(record, planner, observation, settings.task, rng)
     if settings.output.scene_png:
         with _stage(record, "picture"):

@@ -145,6 +145,9 @@ class GripperModel(Protocol):
         spec: the hand's description (kinematics, eigengrasps, TCP, mount).
         seed_point_tcp: (3,) the point of the open hand (TCP frame) that the sampler puts
             against a seed: the inner face of the first finger, which then presses along -y.
+
+    A hand may also say ``seed_approach = "palm"`` (with ``palm_rotations_deg``): the sampler
+    then puts the TCP at the seed, approaching against its normal.
     """
 
     spec: GripperSpec

@@ -388,11 +388,13 @@ class SceneLayout:
 
 @dataclass(frozen=True)
 class SceneSpec:
-    """What a simulator builds for one trial: the layout and one object at an initial pose."""
+    """What a simulator builds for one trial: the layout, one object at an initial pose, and
+    the hand mounted on the arm (None: the backend's own Franka Hand)."""
 
     layout: SceneLayout
     object: ObjectModel
     T_world_obj: Float
+    hand: GripperSpec | None = None
 
     def __post_init__(self) -> None:
         _pose(self, "T_world_obj", self.T_world_obj)
@@ -492,6 +494,7 @@ class HandJoint:
         mimic: name of the joint it follows (``q = multiplier * q_mimic + offset``), or None.
         multiplier, offset: the mimic coupling.
         kp: position gain of its actuator (N/m or N m/rad), 0 for a follower.
+        kv: velocity gain of its actuator (N s/m or N m s/rad).
         force_limit: the most force (N) or torque (N m) its actuator applies.
     """
 
@@ -503,6 +506,7 @@ class HandJoint:
     multiplier: float = 1.0
     offset: float = 0.0
     kp: float = 0.0
+    kv: float = 0.0
     force_limit: float = 0.0
 
     def __post_init__(self) -> None:

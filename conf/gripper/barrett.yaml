@@ -10,3 +10,5 @@ bisections: 5
 spread_values: [0.0, 0.5, 1.0]
 preshape_values: [0.0, 0.3, 0.5]
 point_spacing_m: 0.005
+seed_approach: palm
+palm_rotations_deg: [0.0, 60.0, 120.0]

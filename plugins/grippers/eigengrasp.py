@@ -83,6 +83,11 @@ class EigengraspHand:
             eigengrasps).
         preshape_values: fractions of the closing range to start from, most open first: the
             first whose hand is clear of the cloud and the support is the pre-shape.
+        seed_approach: ``palm`` (the TCP at the seed, approaching against its normal, the
+            fingers curling around it: how multi-finger hands grasp) or ``finger`` (the first
+            finger against the seed, as the paper's parallel jaw; see ``sampling.py``).
+        palm_rotations_deg: rotations about the approach axis tried per seed (palm mode);
+            they replace the sampler's tilts.
         point_spacing_m: spacing of the surface points of the links.
         max_force_n: finger force; None takes the description's.
     """
@@ -97,6 +102,8 @@ class EigengraspHand:
         bisections: int = 5,
         spread_values: Sequence[float] = (0.0, 0.5, 1.0),
         preshape_values: Sequence[float] = (0.0, 0.3, 0.5),
+        seed_approach: str = "palm",
+        palm_rotations_deg: Sequence[float] = (0.0, 60.0, 120.0),
         point_spacing_m: float = 0.005,
         max_force_n: float | None = None,
     ) -> None:
@@ -127,6 +134,12 @@ class EigengraspHand:
         self.bisections = bisections
         self.spread_values = tuple(float(v) for v in spread_values)
         self.preshape_values = tuple(float(v) for v in preshape_values)
+        if seed_approach not in ("palm", "finger"):
+            raise ConfigError(
+                f"gripper.seed_approach: expected 'palm' or 'finger', got {seed_approach!r}"
+            )
+        self.seed_approach = seed_approach
+        self.palm_rotations_deg = tuple(float(v) for v in palm_rotations_deg)
         if not self.preshape_values or not all(0 <= v < 1 for v in self.preshape_values):
             raise ConfigError(
                 f"gripper.preshape_values: expected fractions in [0, 1), got {preshape_values}"

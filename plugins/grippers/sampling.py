@@ -46,6 +46,23 @@ def seed_frame(point: Float, normal: Float, tilt_rad: float, up: Float = WORLD_U
     return make_pose(np.column_stack([x, y, z]), point)
 
 
+def palm_frame(point: Float, normal: Float, angle_rad: float, up: Float = WORLD_UP) -> Float:
+    """TCP axes at ``point`` for a palm approaching against the seed normal.
+
+    z (approach) = -normal; y is the world's up direction projected normal to z (for a seed
+    facing up, the robot's forward axis x), rotated by ``angle_rad`` about z; x = y cross z.
+    The multi-finger hands' counterpart of :func:`seed_frame`: their fingers curl around what
+    lies in front of the palm.
+    """
+    z = -normal / np.linalg.norm(normal)
+    ref = up - np.dot(up, z) * z
+    if np.linalg.norm(ref) < 0.2:
+        ref = np.array([1.0, 0.0, 0.0]) - np.dot((1.0, 0.0, 0.0), z) * z
+    y = rotation_about(z, angle_rad) @ (ref / np.linalg.norm(ref))
+    x = np.cross(y, z)
+    return make_pose(np.column_stack([x, y, z]), point)
+
+
 class SeedSampler:
     """The paper's sampler: seeds on the cloud x rotations, closing, filtering, refinement.
 
@@ -183,13 +200,25 @@ class SeedSampler:
         """Close, filter and score the candidates of ``seeds`` into ``scored``; returns how
         many closed."""
         closed = 0
+        palm = getattr(gripper, "seed_approach", "finger") == "palm"
+        angles = (
+            tuple(math.radians(a) for a in gripper.palm_rotations_deg)
+            if palm
+            else self.rotations_rad
+        )
         for s in seeds:
-            for tilt in self.rotations_rad:
-                T = seed_frame(cloud.points_world[s], cloud.normals_world[s], tilt)
-                # The hand's seed point (its first finger's inner face when open) just
-                # outside the seed, pressing along -normal.
-                offset = np.asarray(gripper.seed_point_tcp, dtype=np.float64)
-                T = T @ make_pose(t=-offset + (0.0, self.finger_clearance_m, 0.0))
+            for angle in angles:
+                p, n = cloud.points_world[s], cloud.normals_world[s]
+                if palm:
+                    # The TCP at the seed, backed off by the clearance along the normal.
+                    T = palm_frame(p, n, angle) @ make_pose(t=(0.0, 0.0, -self.finger_clearance_m))
+                else:
+                    # The hand's seed point (its first finger's inner face when open) just
+                    # outside the seed, pressing along -normal.
+                    offset = np.asarray(gripper.seed_point_tcp, dtype=np.float64)
+                    T = seed_frame(p, n, angle) @ make_pose(
+                        t=-offset + (0.0, self.finger_clearance_m, 0.0)
+                    )
                 g = gripper.close_on(cloud, T, support_z_m)
                 if g is None:
                     reason = str(getattr(gripper, "last_rejection", "") or "no grasp")

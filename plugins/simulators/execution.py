@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from taskgrasp_core.errors import ConfigError, SimulationError
 from taskgrasp_core.geometry import invert, make_pose
+from taskgrasp_core.hands import hand_hull_vertices_world
 from taskgrasp_core.sensor import DepthNoiseModel
 from taskgrasp_core.types import ExecutionProtocol, Grasp, GripperSpec, SceneLayout
 
@@ -268,6 +269,17 @@ def approach_opening_m(grasp: Grasp, gripper: GripperSpec) -> float:
         q = gripper.posture(gripper.open_amplitudes())
     lim = gripper.limits
     return float(np.clip(q, lim[:, 0], lim[:, 1])[:2].sum())
+
+
+def hand_reach_m(grasp: Grasp, gripper: GripperSpec) -> float:
+    """How far the hand in its pre-shape reaches in front of its root link along the approach
+    (0.112 m for the open Franka Hand): the transit must clear the object by that much."""
+    q = grasp.pregrasp_joint_positions
+    if q is None:
+        q = gripper.posture(gripper.open_amplitudes())
+    # Posed with the TCP at T_hand_tcp, the hand's own frame is the world frame.
+    pts = hand_hull_vertices_world(gripper, q, gripper.T_hand_tcp)
+    return float(max(pts[:, 2].max(), 0.0))
 
 
 def grip_force_n(configured_n: float | None, gripper: GripperSpec) -> float:

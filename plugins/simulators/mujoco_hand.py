@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from taskgrasp_core.geometry import invert, transform_points
+from taskgrasp_core.types import Grasp, GripperSpec
 from taskgrasp_plugins.simulators.common import FINGER_JOINTS, FINGER_MAX_M
 
 Float = NDArray[np.float64]
@@ -73,6 +74,7 @@ class MujocoPandaFingers:
             set(np.flatnonzero(model.geom_bodyid == model.body(b).id).tolist())
             for b in FINGER_BODIES
         ]
+        self._open_w = MAX_WIDTH_M
 
     def open_fully(self, data: Any) -> None:
         """Teleport the fingers fully open and command that opening (before settling)."""
@@ -82,6 +84,16 @@ class MujocoPandaFingers:
     def set_force_limit(self, model: Any, force_n: float) -> None:
         """Clamp the width actuator (the force each pad presses with) to ``force_n``."""
         model.actuator_forcerange[self.act] = (-force_n, force_n)
+
+    def command_preshape(self, data: Any, grasp: Grasp) -> None:
+        """Open to the grasp's pre-shape (the sum of its two finger joints)."""
+        q = grasp.pregrasp_joint_positions
+        self._open_w = MAX_WIDTH_M if q is None else float(np.clip(q[0] + q[1], 0, MAX_WIDTH_M))
+        self.command_width(data, self._open_w)
+
+    def command_closing(self, data: Any, s: float) -> None:
+        """Width a fraction ``s`` (0..1) of the way from the pre-shape to fully closed."""
+        self.command_width(data, self._open_w * (1.0 - min(max(s, 0.0), 1.0)))
 
     def command_width(self, data: Any, width_m: float) -> None:
         """Target opening between the pads (m), clamped to the hand's range."""
@@ -95,15 +107,154 @@ class MujocoPandaFingers:
         self, data: Any, obj_geoms: set[int], T_world_obj: Float
     ) -> tuple[Float, tuple[bool, ...]]:
         """Finger-object contact points in the object frame, and which fingers touch."""
-        n = data.ncon
-        g1, g2 = data.contact.geom1[:n], data.contact.geom2[:n]
-        pts = []
-        touching = [False] * len(self.geoms)
-        for k in range(n):
-            a, b = int(g1[k]), int(g2[k])
-            for f, fingers in enumerate(self.geoms):
-                if (a in fingers and b in obj_geoms) or (b in fingers and a in obj_geoms):
-                    touching[f] = True
-                    pts.append(np.array(data.contact.pos[k]))
-        out = transform_points(invert(T_world_obj), np.array(pts)) if pts else np.zeros((0, 3))
-        return out, tuple(touching)
+        return _finger_object_contacts(data, self.geoms, obj_geoms, T_world_obj)
+
+
+# --------------------------------------------------------------------------------------------
+# Any hand from its description
+# --------------------------------------------------------------------------------------------
+
+
+def is_parallel_jaw(hand: GripperSpec | None) -> bool:
+    """A two-finger hand with one eigengrasp driving two prismatic joints, the second a
+    mirror follower of the first (the Franka Hand): driven through a width tendon, whose
+    force is the force each pad presses with."""
+    if hand is None:
+        return True
+    kinds = {j.name: j.kind for j in hand.kinematic_joints}
+    js = hand.joints
+    return (
+        len(hand.eigengrasp_names) == 1
+        and len(js) == 2
+        and all(kinds.get(j.name) == "prismatic" for j in js)
+        and js[1].mimic == js[0].name
+        and js[1].multiplier == 1.0
+        and js[1].offset == 0.0
+    )
+
+
+def finger_bodies(hand: GripperSpec | None) -> tuple[str, ...]:
+    """Bodies whose geoms are fingers (contact pairs with the object, finger friction)."""
+    if hand is None:
+        return FINGER_BODIES
+    return tuple(dict.fromkeys(link for f in hand.fingers for link in f.links))
+
+
+def hand_bodies(hand: GripperSpec | None) -> tuple[str, ...]:
+    """Every body of the hand (gravity-compensated with the arm)."""
+    if hand is None:
+        return ("panda_hand", "panda_grasptarget", *FINGER_BODIES)
+    return (hand.root_link, *dict.fromkeys(j.child for j in hand.kinematic_joints))
+
+
+def add_hand_servos(spec: Any, mujoco: Any, hand: GripperSpec) -> None:
+    """A described hand's joints in an MjSpec: a position servo (kp, kv from the description,
+    force range its force limit) on every actuated joint, and a joint equality for every
+    follower (``q = offset + multiplier * q_leader``)."""
+    for j in hand.joints:
+        joint = spec.joint(j.name)
+        joint.armature = 0.005
+        joint.damping = [0.05, 0.0, 0.0]
+        joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        if j.mimic is not None:
+            eq = spec.add_equality(name=f"mimic_{j.name}")
+            eq.type = mujoco.mjtEq.mjEQ_JOINT
+            eq.name1, eq.name2 = j.name, j.mimic
+            data = np.zeros(len(eq.data))
+            data[0], data[1] = j.offset, j.multiplier  # polycoef: q1 = a0 + a1 q2
+            eq.data = data
+            eq.solref = [0.005, 1.0]
+            continue
+        act = spec.add_actuator(name=f"act_{j.name}", target=j.name)
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.set_to_position(kp=j.kp, kv=max(j.kv, 0.0))
+        act.ctrlrange = [j.lower, j.upper]
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-j.force_limit, j.force_limit]
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+
+
+class MujocoHandServos:
+    """A described hand in one compiled model: postures commanded to its servos, force
+    limits, contacts per finger.
+
+    Closing drives the closing eigengrasp from the grasp's pre-shape to the end of its range
+    (the other eigengrasps held), so each servo saturates at its force limit on the object.
+    """
+
+    def __init__(self, model: Any, hand: GripperSpec) -> None:
+        self.hand = hand
+        self.qadr = np.array([model.jnt_qposadr[model.joint(j.name).id] for j in hand.joints])
+        self.actuated = [i for i, j in enumerate(hand.joints) if j.mimic is None]
+        self.act = np.array(
+            [model.actuator(f"act_{hand.joints[i].name}").id for i in self.actuated]
+        )
+        self.limits = np.array([hand.joints[i].force_limit for i in self.actuated])
+        self.geoms: list[set[int]] = []
+        for f in hand.fingers:
+            ids: set[int] = set()
+            for link in f.links:
+                ids |= set(np.flatnonzero(model.geom_bodyid == model.body(link).id).tolist())
+            self.geoms.append(ids)
+        self._pre = hand.posture(hand.open_amplitudes())
+        self._closed = self._pre
+
+    def open_fully(self, data: Any) -> None:
+        """Teleport the hand to its open pre-shape and command it (before settling)."""
+        q = self.hand.posture(self.hand.open_amplitudes())
+        data.qpos[self.qadr] = q
+        data.ctrl[self.act] = q[self.actuated]
+
+    def set_force_limit(self, model: Any, force_n: float) -> None:
+        """Scale every servo's limit so the fingers press with ``force_n`` (the description's
+        limits correspond to its ``max_force_n``)."""
+        scale = force_n / self.hand.max_force_n
+        model.actuator_forcerange[self.act] = np.c_[-self.limits * scale, self.limits * scale]
+
+    def command_preshape(self, data: Any, grasp: Grasp) -> None:
+        """Command the grasp's pre-shape; remember the closed target of its closing."""
+        hand = self.hand
+        pre_a = grasp.pregrasp_amplitudes
+        if pre_a is None:
+            pre_a = hand.open_amplitudes()
+        self._pre = hand.posture(pre_a)
+        closed_a = np.array(pre_a, dtype=np.float64)
+        closed_a[hand.close_eigengrasp] = hand.amplitude_range[hand.close_eigengrasp, 1]
+        self._closed = hand.posture(closed_a)
+        data.ctrl[self.act] = self._pre[self.actuated]
+
+    def command_closing(self, data: Any, s: float) -> None:
+        """Command the posture a fraction ``s`` (0..1) of the way from pre-shape to closed."""
+        q = self._pre + min(max(s, 0.0), 1.0) * (self._closed - self._pre)
+        data.ctrl[self.act] = q[self.actuated]
+
+    def contacts(
+        self, data: Any, obj_geoms: set[int], T_world_obj: Float
+    ) -> tuple[Float, tuple[bool, ...]]:
+        """Finger-object contact points in the object frame, and which fingers touch."""
+        return _finger_object_contacts(data, self.geoms, obj_geoms, T_world_obj)
+
+
+def _finger_object_contacts(
+    data: Any, finger_geoms: list[set[int]], obj_geoms: set[int], T_world_obj: Float
+) -> tuple[Float, tuple[bool, ...]]:
+    n = data.ncon
+    g1, g2 = data.contact.geom1[:n], data.contact.geom2[:n]
+    pts = []
+    touching = [False] * len(finger_geoms)
+    for k in range(n):
+        a, b = int(g1[k]), int(g2[k])
+        for f, fingers in enumerate(finger_geoms):
+            if (a in fingers and b in obj_geoms) or (b in fingers and a in obj_geoms):
+                touching[f] = True
+                pts.append(np.array(data.contact.pos[k]))
+    out = transform_points(invert(T_world_obj), np.array(pts)) if pts else np.zeros((0, 3))
+    return out, tuple(touching)
+
+
+def make_hand_driver(model: Any, hand: GripperSpec | None) -> MujocoPandaFingers | MujocoHandServos:
+    """The driver of the mounted hand: the width tendon of a parallel jaw, else servos."""
+    if is_parallel_jaw(hand):
+        return MujocoPandaFingers(model)
+    assert hand is not None
+    return MujocoHandServos(model, hand)

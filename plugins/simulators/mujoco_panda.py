@@ -56,9 +56,9 @@ from taskgrasp_plugins.simulators.execution import (
     CHECK_EVERY_S,
     DIVERGED_QVEL,
     IKResult,
-    approach_opening_m,
     check_common_settings,
     grip_force_n,
+    hand_reach_m,
     hand_waypoints,
     ik_starts,
     ik_with_restarts,
@@ -69,8 +69,8 @@ from taskgrasp_plugins.simulators.execution import (
 )
 from taskgrasp_plugins.simulators.mujoco_hand import (
     FINGERTIP_REACH_M,
-    MAX_WIDTH_M,
     MujocoPandaFingers,
+    make_hand_driver,
 )
 from taskgrasp_plugins.simulators.mujoco_scene import (
     INTEGRATORS,
@@ -253,7 +253,9 @@ class MujocoPandaBackend:
         self._check_pose(scene)
         self._free_model()
         mj = self._mj
-        spec = build_spec(mj, self._settings, scene.layout, scene.object, scene.T_world_obj)
+        spec = build_spec(
+            mj, self._settings, scene.layout, scene.object, scene.T_world_obj, scene.hand
+        )
         self._model = compile_spec(spec)
         self._data = mj.MjData(self._model)
         self._scratch = mj.MjData(self._model)
@@ -285,8 +287,9 @@ class MujocoPandaBackend:
         self._arm_qadr = np.array([model.jnt_qposadr[j] for j in jid])
         self._arm_dadr = np.array([model.jnt_dofadr[j] for j in jid])
         self._arm_act = np.array([model.actuator(f"act_{n}").id for n in ARM_JOINTS])
-        self._fingers = MujocoPandaFingers(model)
-        self._hand_body = model.body(HAND_LINK).id
+        hand = None if self._scene is None else self._scene.hand
+        self._fingers = make_hand_driver(model, hand)
+        self._hand_body = model.body(HAND_LINK if hand is None else hand.root_link).id
         self._has_object = mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, OBJECT_BODY) >= 0
         if not self._has_object:
             return
@@ -550,19 +553,19 @@ class MujocoPandaBackend:
         wp = hand_waypoints(grasp, gripper, protocol)
         force_n = grip_force_n(self._grip_force_n, gripper)
         self._fingers.set_force_limit(m, force_n)
-        open_w = min(approach_opening_m(grasp, gripper), MAX_WIDTH_M)
 
         # Solve the whole chain before moving, so an unreachable grasp costs no simulation.
         q_now = d.qpos[self._arm_qadr].copy()
         T_via = wp.pregrasp.copy()
-        T_via[:3, 3] = (wp.pregrasp[:3, 3][0], wp.pregrasp[:3, 3][1], self._via_height(wp))
+        reach = hand_reach_m(grasp, gripper)
+        T_via[:3, 3] = (wp.pregrasp[:3, 3][0], wp.pregrasp[:3, 3][1], self._via_height(wp, reach))
         q_via = self._ik(T_via, q_now)
         q_pre = self._ik(wp.pregrasp, q_via)
         q_grasp = self._ik(wp.grasp, q_pre)
         self._ik(wp.lifted, q_grasp)
 
         t0 = d.time
-        self._fingers.command_width(d, open_w)
+        self._fingers.command_preshape(d, grasp)
         self._move_joints(q_via)
         self._move_line(T_via, wp.pregrasp, q_via, protocol.approach_speed_m_s)
         phases["pregrasp"] = d.time - t0
@@ -572,7 +575,7 @@ class MujocoPandaBackend:
         phases["approach"] = d.time - t0
 
         t0 = d.time
-        self._close(open_w, protocol.close_time_s)
+        self._close(protocol.close_time_s)
         phases["close"] = d.time - t0
         contacts_obj, _ = self._finger_contacts()
 
@@ -603,6 +606,8 @@ class MujocoPandaBackend:
         use (``grip_force_n``, or the last gripper's ``max_force_n``).
         """
         self._require_scene()
+        if not isinstance(self._fingers, MujocoPandaFingers):
+            raise SimulationError("set_gripper_width: the mounted hand is not a parallel jaw")
         self._fingers.command_width(self._data, width_m)
         try:
             self._step(max(1, int(round(settle_s / self._model.opt.timestep))))
@@ -615,18 +620,21 @@ class MujocoPandaBackend:
     def finger_width_m(self) -> float:
         """Current opening between the pads (sum of the two finger joints), m."""
         self._require_scene()
+        if not isinstance(self._fingers, MujocoPandaFingers):
+            raise SimulationError("finger_width_m: the mounted hand is not a parallel jaw")
         return self._fingers.width_m(self._data)
 
-    def _via_height(self, wp: Any) -> float:
+    def _via_height(self, wp: Any, reach_m: float = FINGERTIP_REACH_M) -> float:
         """Hand height for the transit: above the pre-grasp and clear of the object's top.
 
-        The fingertips hang up to 0.112 m below the hand (pointing down), so the hand goes
-        that much plus ``transit_clearance_m`` above the object's highest point.
+        The fingertips hang up to ``reach_m`` below the hand (pointing down; 0.112 m for the
+        Franka Hand), so the hand goes that much plus ``transit_clearance_m`` above the
+        object's highest point.
         """
         assert self._scene is not None
         hull = transform_points(self.object_pose(), np.vstack(self._scene.object.collision_hulls))
         top_z = float(hull[:, 2].max())
-        return max(float(wp.pregrasp[2, 3]), top_z + FINGERTIP_REACH_M + self._transit_clearance_m)
+        return max(float(wp.pregrasp[2, 3]), top_z + reach_m + self._transit_clearance_m)
 
     def _raise_m(self) -> float:
         return float(self._data.xipos[self._obj_body][2]) - self._rest_com_z_m
@@ -667,8 +675,9 @@ class MujocoPandaBackend:
                 return
             self._step(10)
 
-    def _close(self, open_w: float, close_time_s: float) -> None:
-        """Ramp the width target to zero over 60 % of the close time, then hold at the limit.
+    def _close(self, close_time_s: float) -> None:
+        """Ramp the hand from its pre-shape to closed over 60 % of the close time, then hold
+        at the force limit.
 
         The ramp keeps the pads from hitting the object at full actuator force (an impulse
         that knocks light objects away); once the target is far inside the object the
@@ -678,9 +687,9 @@ class MujocoPandaBackend:
         n = max(1, int(round(close_time_s / dt)))
         n_ramp = max(1, int(0.6 * n))
         for i in range(1, n_ramp + 1):
-            self._fingers.command_width(d, open_w * (1.0 - i / n_ramp))
+            self._fingers.command_closing(d, i / n_ramp)
             self._step(1)
-        self._fingers.command_width(d, 0.0)
+        self._fingers.command_closing(d, 1.0)
         self._step(n - n_ramp)
 
     def _finger_contacts(self) -> tuple[Float, tuple[bool, ...]]:

@@ -29,12 +29,19 @@ import numpy as np
 
 from taskgrasp_core.errors import SimulationError
 from taskgrasp_core.geometry import quat_wxyz_from_matrix
-from taskgrasp_core.types import ObjectModel, SceneLayout
+from taskgrasp_core.types import GripperSpec, ObjectModel, SceneLayout
 from taskgrasp_plugins.simulators.common import (
     ARM_JOINTS,
     panda_urdf_path,
 )
-from taskgrasp_plugins.simulators.mujoco_hand import FINGER_BODIES, add_panda_fingers
+from taskgrasp_plugins.simulators.hand_mount import mounted_urdf
+from taskgrasp_plugins.simulators.mujoco_hand import (
+    add_hand_servos,
+    add_panda_fingers,
+    finger_bodies,
+    hand_bodies,
+    is_parallel_jaw,
+)
 from taskgrasp_plugins.simulators.scene import environment_boxes
 
 ENV_BIT = 1
@@ -91,7 +98,7 @@ class PhysicsSettings:
     zfar_m: float
 
 
-def _robot_urdf_xml() -> str:
+def _robot_urdf_xml(hand: GripperSpec | None = None) -> str:
     """panda.urdf with absolute mesh paths and a MuJoCo compiler block.
 
     ``fusestatic=false`` keeps ``panda_hand`` as its own body (it hangs off link8 by fixed
@@ -100,7 +107,7 @@ def _robot_urdf_xml() -> str:
     apart (both hold a ``link1.obj``).
     """
     path = panda_urdf_path()
-    text = path.read_text()
+    text = path.read_text() if hand is None else mounted_urdf(path, hand)
     # MuJoCo 4 loads several of the visual OBJ files (link4, link6, parts of the hand) but
     # draws them invisible, so pictures showed a hand floating away from the arm. The collision
     # meshes render correctly and are close to the visual shapes: show those.
@@ -115,10 +122,18 @@ def _robot_urdf_xml() -> str:
     return text
 
 
-def _add_robot(spec: Any, mujoco: Any, settings: PhysicsSettings, base_z_m: float) -> None:
-    """Actuators, finger coupling, gravity compensation and contact bits for the Panda."""
-    arm_bodies = [f"panda_link{i}" for i in range(9)] + ["panda_hand", "panda_grasptarget"]
-    for name in arm_bodies + list(FINGER_BODIES):
+def _add_robot(
+    spec: Any,
+    mujoco: Any,
+    settings: PhysicsSettings,
+    base_z_m: float,
+    hand: GripperSpec | None = None,
+) -> None:
+    """Actuators, finger coupling, gravity compensation and contact bits for the Panda and
+    its hand (the Franka Hand when ``hand`` is None)."""
+    arm_bodies = [f"panda_link{i}" for i in range(9)]
+    fingers = finger_bodies(hand)
+    for name in arm_bodies + list(hand_bodies(hand)):
         spec.body(name).gravcomp = 1.0
     spec.body("panda_link0").pos = [0.0, 0.0, base_z_m]
 
@@ -129,7 +144,7 @@ def _add_robot(spec: Any, mujoco: Any, settings: PhysicsSettings, base_z_m: floa
             continue
         geom.name = geom.name or f"{body}_collision_{k}"
         geom.group = GROUP_COLLISION
-        if body in FINGER_BODIES:
+        if body in fingers:
             geom.contype, geom.conaffinity = FINGER_BIT, 0
             geom.condim = settings.finger_condim
             geom.friction = [
@@ -154,6 +169,10 @@ def _add_robot(spec: Any, mujoco: Any, settings: PhysicsSettings, base_z_m: floa
         act.forcerange = [-ARM_EFFORT_NM[i], ARM_EFFORT_NM[i]]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
+    if not is_parallel_jaw(hand):
+        assert hand is not None
+        add_hand_servos(spec, mujoco, hand)
+        return
     add_panda_fingers(
         spec,
         mujoco,
@@ -212,8 +231,10 @@ def _add_object(
     obj: ObjectModel,
     T_world_obj: np.ndarray,
     settings: PhysicsSettings,
+    fingers: tuple[str, ...],
 ) -> None:
-    """Free body with the model's mass properties, convex hulls and part-coloured visuals."""
+    """Free body with the model's mass properties, convex hulls and part-coloured visuals;
+    contact pairs between its hulls and the ``fingers`` bodies' geoms."""
     body = spec.worldbody.add_body(name=OBJECT_BODY)
     body.pos = list(T_world_obj[:3, 3])
     body.quat = list(quat_wxyz_from_matrix(T_world_obj[:3, :3]))
@@ -267,7 +288,7 @@ def _add_object(
         geom.group = GROUP_OBJECT_VISUAL
         geom.rgba = [float(c) for c in obj.part_rgba[p]]
 
-    for finger in FINGER_BODIES:
+    for finger in fingers:
         for fg in spec.body(finger).geoms:
             if fg.group != GROUP_COLLISION:
                 continue
@@ -327,12 +348,14 @@ def build_spec(
     layout: SceneLayout,
     obj: ObjectModel | None,
     T_world_obj: np.ndarray | None,
+    hand: GripperSpec | None = None,
 ) -> Any:
-    """The full MjSpec of a trial (robot only when ``obj`` is None, for kinematics)."""
+    """The full MjSpec of a trial (robot only when ``obj`` is None, for kinematics), with
+    ``hand`` mounted on the flange (None: panda.urdf's own Franka Hand)."""
     with warnings.catch_warnings():
         # The visual OBJ files lack some texture coordinates; MuJoCo drops them and warns.
         warnings.simplefilter("ignore", UserWarning)
-        spec = mujoco.MjSpec.from_string(_robot_urdf_xml())
+        spec = mujoco.MjSpec.from_string(_robot_urdf_xml(hand))
     spec.modelname = "taskgrasp_panda"
     # A light gradient sky, so dark robot parts stand out in pictures; depth and masks ignore it.
     spec.add_texture(
@@ -345,10 +368,10 @@ def build_spec(
         height=64,
     )
     _apply_options(spec, mujoco, settings)
-    _add_robot(spec, mujoco, settings, layout.table_top_z_m)
+    _add_robot(spec, mujoco, settings, layout.table_top_z_m, hand)
     _add_environment(spec, mujoco, layout, settings.table_friction)
     if obj is not None and T_world_obj is not None:
-        _add_object(spec, mujoco, obj, T_world_obj, settings)
+        _add_object(spec, mujoco, obj, T_world_obj, settings, finger_bodies(hand))
     return spec
 
 
