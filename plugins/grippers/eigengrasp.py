@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +28,7 @@ from taskgrasp_core.geometry import invert, transform_points
 from taskgrasp_core.hands import LinkGeometry, link_geometry, link_poses, load_hand
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import Grasp, GripperSpec, SurfaceCloud
+from taskgrasp_core.validation import Range, checked
 
 Float = NDArray[np.float64]
 HANDS_DIR = Path(__file__).resolve().parent / "hands"
@@ -92,20 +94,25 @@ class EigengraspHand:
         max_force_n: finger force; None takes the description's.
     """
 
+    @checked("gripper")
     def __init__(
         self,
         *,
         description: str = "barrett",
-        contact_band_m: float = 0.002,
-        collision_margin_m: float = 0.001,
-        close_steps: int = 12,
-        bisections: int = 5,
-        spread_values: Sequence[float] = (0.0, 0.5, 1.0),
-        preshape_values: Sequence[float] = (0.0, 0.3, 0.5),
+        contact_band_m: Annotated[float, Range(0.0, 0.02, low_open=True)] = 0.002,
+        collision_margin_m: Annotated[float, Range(0.0, 0.02)] = 0.001,
+        close_steps: Annotated[int, Range(2, 200)] = 12,
+        bisections: Annotated[int, Range(0, 20)] = 5,
+        spread_values: Annotated[Sequence[float], Range(0.0, 1.0)] = (0.0, 0.5, 1.0),
+        preshape_values: Annotated[Sequence[float], Range(0.0, 1.0, high_open=True)] = (
+            0.0,
+            0.3,
+            0.5,
+        ),
         seed_approach: str = "palm",
-        palm_rotations_deg: Sequence[float] = (0.0, 60.0, 120.0),
-        point_spacing_m: float = 0.005,
-        max_force_n: float | None = None,
+        palm_rotations_deg: Annotated[Sequence[float], Range(-360.0, 360.0)] = (0.0, 60.0, 120.0),
+        point_spacing_m: Annotated[float, Range(0.001, 0.05)] = 0.005,
+        max_force_n: Annotated[float, Range(0.0, 500.0, low_open=True)] | None = None,
     ) -> None:
         path = Path(description)
         if not path.suffix:
