@@ -154,6 +154,7 @@ class EigengraspHand:
         self.geometry: dict[str, LinkGeometry] = link_geometry(spec, point_spacing_m)
         self.last_rejection = ""
         self._grid: tuple[SurfaceCloud, BandGrid] | None = None
+        self._fk_cache: dict[bytes, dict[str, Float]] = {}
         self._closing = self._closing_joints()
         self._finger_links = [link for f in spec.fingers for link in f.links]
         self._moving = self._moving_links()
@@ -219,12 +220,23 @@ class EigengraspHand:
         inner = p[np.argmin(np.abs(p[:, 1]) + 10.0 * np.abs(p[:, 0]))]
         return np.array([0.0, side * abs(float(inner[1])), 0.0])
 
+    def _poses(self, q: Float) -> dict[str, Float]:
+        """:func:`link_poses`, remembered: every candidate tries the same pre-shapes and
+        coarse closing steps, so most postures repeat."""
+        key = q.tobytes()
+        poses = self._fk_cache.get(key)
+        if poses is None:
+            if len(self._fk_cache) > 512:
+                self._fk_cache.clear()
+            poses = self._fk_cache[key] = link_poses(self.spec, q)
+        return poses
+
     def _points_at(
         self, q: Float, links: Sequence[str] | None = None, T_base: Float | None = None
     ) -> dict[str, Float]:
         """Surface points of ``links`` (all with geometry) at postures ``q`` (B, D), in the
         hand frame, or in the frame ``T_base`` maps the hand frame to: ``{link: (B, M, 3)}``."""
-        poses = link_poses(self.spec, q)
+        poses = self._poses(q)
         out = {}
         for link in links if links is not None else self.geometry:
             if link not in self.geometry:
@@ -298,12 +310,8 @@ class EigengraspHand:
         return out
 
     def _lowest_z(self, q: Float, T_world_hand: Float) -> float:
-        """Lowest world z of the hand's surface points at postures ``q`` (B, D)."""
-        z = np.inf
-        for p in self._points_at(q).values():
-            world_z = p @ T_world_hand[2, :3] + T_world_hand[2, 3]
-            z = min(z, float(world_z.min()))
-        return z
+        """Lowest world z of the hand at posture ``q`` (1, D)."""
+        return self._lowest_z_at(self._poses(q), T_world_hand)
 
     def _close_once(
         self,
@@ -395,21 +403,38 @@ class EigengraspHand:
         )
 
     def _blocked(self, q0: Float, pts: Float, T_world_hand: Float, support_z_m: float) -> str:
-        """Why the hand cannot start closing at posture ``q0``: ``collision`` (a cloud point
-        inside a link), ``support`` (below the support plane), or "" if it can."""
-        poses0 = link_poses(self.spec, q0[None])
+        """Why the hand cannot start closing at posture ``q0``: ``support`` (below the
+        support plane), ``collision`` (a link within the contact band of the cloud, or a
+        cloud point inside the palm), or "" if it can."""
+        poses0 = self._poses(q0[None])
+        if self._lowest_z_at(poses0, T_world_hand) < support_z_m:
+            return "support"
+        # A link that crosses the surface has surface points in the band: one lookup each.
         for link, geom in self.geometry.items():
+            T = T_world_hand @ poses0[link][0]
+            if np.any(self._band.touches(geom.points @ T[:3, :3].T + T[:3, 3])):
+                return "collision"
+        # Only the palm is big enough to swallow a thin part without crossing its surface.
+        for link in self.spec.palm_links:
+            geom = self.geometry.get(link)
+            if geom is None:
+                continue
             T = poses0[link][0]
             centre = T[:3, :3] @ geom.center + T[:3, 3]
             close = np.flatnonzero(np.linalg.norm(pts - centre, axis=1) <= geom.radius)
-            if len(close) == 0:
-                continue
-            local = transform_points(invert(T), pts[close])
-            if np.any(geom.inside(local, -self.collision_margin_m)):
+            if len(close) and np.any(
+                geom.inside(transform_points(invert(T), pts[close]), -self.collision_margin_m)
+            ):
                 return "collision"
-        if self._lowest_z(q0[None], T_world_hand) < support_z_m:
-            return "support"
         return ""
+
+    def _lowest_z_at(self, poses: dict[str, Float], T_world_hand: Float) -> float:
+        """Lowest world z of the hand (its pieces' hull vertices) at link ``poses`` (1, ...)."""
+        z = np.inf
+        for link, geom in self.geometry.items():
+            T = T_world_hand @ poses[link][0]
+            z = min(z, float((geom.hull_vertices @ T[2, :3] + T[2, 3]).min()))
+        return z
 
     def _mixed(self, a0: Float, close: Float) -> Float:
         """One joint vector with finger f's closing joints at closing amplitude ``close[f]``
