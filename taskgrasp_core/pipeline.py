@@ -42,6 +42,7 @@ from taskgrasp_core.scoring import (
     normalised_weights,
 )
 from taskgrasp_core.types import (
+    GripperSpec,
     Keypoints3D,
     ObjectModel,
     Observation,
@@ -336,8 +337,15 @@ def plan(
         scorer = Scorer(planner.criteria, planner.weights, context)
         filters = planner.filters
 
+        record.gripper = planner.gripper.spec
+        filtered: dict[str, int] = {}
+
         def accept(g: Any) -> bool:
-            return all(f(g, context) for f in filters.values())
+            for name, f in filters.items():
+                if not f(g, context):
+                    filtered[f"filter {name}"] = filtered.get(f"filter {name}", 0) + 1
+                    return False
+            return True
 
         # The seed weights and P3 read one and the same array (Section III-D).
         seed_weights = scores if planner.seeds_from_task else None
@@ -353,6 +361,8 @@ def plan(
         record.candidates = gen.candidates
         record.best = gen.best
         record.n_seeds, record.n_closed = gen.n_seeds, gen.n_closed
+        record.rejected = {**dict(gen.rejected), **filtered}
+        record.n_refined = gen.n_refined
 
 
 def observe_in_simulation(
@@ -362,8 +372,10 @@ def observe_in_simulation(
     sim: SimulatorBackend,
     rng: np.random.Generator,
     pm: pluggy.PluginManager | None = None,
+    hand: GripperSpec | None = None,
 ) -> Observation:
-    """Make the trial's object, settle it in ``sim`` and render the views.
+    """Make the trial's object, settle it in ``sim`` (with ``hand`` on the arm) and render the
+    views.
 
     With ``pm``, the trial's tasks are checked against the object's class
     (:func:`check_tasks`) before the scene is built.
@@ -381,7 +393,7 @@ def observe_in_simulation(
         T_init = initial_object_pose(obj, settings, rng)
         record.T_world_obj_initial = T_init
     with _stage(record, "scene"):
-        record.scene = sim.reset(SceneSpec(settings.layout, obj, T_init), settings.seed)
+        record.scene = sim.reset(SceneSpec(settings.layout, obj, T_init, hand), settings.seed)
     with _stage(record, "render"):
         views = sim.render(settings.rig.cameras(settings.layout))
         record.observation = Observation(
@@ -413,7 +425,9 @@ def _run_stages(
             name: str(getattr(crit, "paper_symbol", name))
             for name, crit in planner.criteria.items()
         }
-    observation = observe_in_simulation(record, settings, registry, sim, rng, pm)
+    observation = observe_in_simulation(
+        record, settings, registry, sim, rng, pm, hand=planner.gripper.spec
+    )
     plan(record, planner, observation, settings.task, rng)
     if settings.output.scene_png:
         with _stage(record, "picture"):

@@ -7,12 +7,11 @@ from typing import Annotated
 
 import numpy as np
 
-from taskgrasp_core.geometry import transform_points
+from taskgrasp_core.hands import link_geometry, link_poses
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.scoring import ScoringContext
 from taskgrasp_core.types import Grasp
 from taskgrasp_core.validation import Range, checked
-from taskgrasp_plugins.grippers.panda import box_corners, finger_boxes
 
 
 def contact_angle_probability(alphas_rad: np.ndarray, cone_angle_rad: float) -> float:
@@ -92,16 +91,20 @@ class SurfaceQuality:
 
 
 class TableClearance:
-    """Rejects grasps whose pre-shaped hand would reach below the support plane plus a
-    clearance.
+    """Rejects grasps whose hand would reach below the support plane plus a clearance, in
+    the pre-shape it approaches in or in the posture it closes to.
+
+    The hand's geometry comes from its own description (:class:`GripperSpec`: the collision
+    meshes of every link, posed by its forward kinematics), so the filter works for every hand.
 
     Args:
-        clearance_m: how far above the support plane every gripper box corner must stay.
-        fingertip_clearance_m: the same for the finger boxes alone; None: ``clearance_m``.
-            A negative value lets the fingertips touch the support (within that tolerance),
-            as a robot pinching a flat object does under force control: the backend's
-            descent stops when the fingertips meet the support, the palm keeps
-            ``clearance_m``.
+        clearance_m: how far above the support plane every collision surface point of the
+            hand must stay.
+        fingertip_clearance_m: the same for the links of the fingers (``GripperSpec.fingers``)
+            alone; None: ``clearance_m``. A negative value lets the fingertips touch the
+            support (within that tolerance), as a robot pinching a flat object does under
+            force control: the backends' descent stops when the fingertips meet the support,
+            the palm keeps ``clearance_m``.
     """
 
     @checked("sampling.filters.table_clearance")
@@ -118,13 +121,21 @@ class TableClearance:
 
     def __call__(self, grasp: Grasp, context: ScoringContext) -> bool:
         spec = context.gripper
-        opening = spec.max_width_m if grasp.pregrasp_width_m is None else grasp.pregrasp_width_m
-        T = grasp.T_world_gripper
-        fingers = np.concatenate([box_corners(b) for b in finger_boxes(spec, opening)])
-        palm = np.concatenate([box_corners(b) for b in spec.palm_boxes_tcp])
-        z_fingers = transform_points(T, fingers)[:, 2].min() - context.support_z_m
-        z_palm = transform_points(T, palm)[:, 2].min() - context.support_z_m
-        return bool(z_fingers >= self.fingertip_clearance_m and z_palm >= self.clearance_m)
+        q_pre = grasp.pregrasp_joint_positions
+        if q_pre is None:
+            q_pre = spec.posture(spec.open_amplitudes())
+        finger_links = {link for f in spec.fingers for link in f.links}
+        geometry = link_geometry(spec)
+        T_world_hand = grasp.T_world_gripper @ np.linalg.inv(spec.T_hand_tcp)
+        for q in (q_pre, grasp.joint_positions):
+            poses = link_poses(spec, np.asarray(q, dtype=np.float64)[None])
+            for link, geom in geometry.items():
+                T = T_world_hand @ poses[link][0]
+                z_min = float((geom.hull_vertices @ T[2, :3]).min() + T[2, 3])
+                clearance = self.fingertip_clearance_m if link in finger_links else self.clearance_m
+                if z_min < context.support_z_m + clearance:
+                    return False
+        return True
 
 
 @hookimpl
