@@ -13,6 +13,9 @@ defaults:
   - _self_
 
 seed: 0
+# true: a job whose folder already holds a complete, valid result.json for the same config is
+# skipped (rerun a killed sweep with the same overrides and hydra.sweep.dir; docs/sweeps.md).
+resume: false
 
 hydra:
   job:
@@ -20,6 +23,10 @@ hydra:
     chdir: false
   help:
     app_name: taskgrasp
+  callbacks:
+    # A sweep's progress bar (done, failed, skipped, trials/min, time left) and its summary.
+    taskgrasp_sweep:
+      _target_: taskgrasp_core.sweep.SweepCallback
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${object.name}_${task.name}_s${seed}
   sweep:

@@ -11,23 +11,55 @@ from __future__ import annotations
 import json
 import logging
 import sys
+import time
+import traceback
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from taskgrasp_core import sweep
 from taskgrasp_core.config import register_schemas, unpack, with_default_selection
 from taskgrasp_core.errors import TaskGraspError
 from taskgrasp_core.plugins import PROVIDER_HOOKS, build_registry, discover
+from taskgrasp_core.sweep import record_failure, resumable_result, write_job_state
 
 log = logging.getLogger("taskgrasp")
 CONFIG_MODULE = "taskgrasp_conf"
+# Exit codes (docs/sweeps.md): a failed trial or a sweep with any failed or missing job exits 1,
+# a configuration error (ours or Hydra's) 2, an interrupted run 130 (128 + SIGINT).
 EXIT_TRIAL_ERROR = 1
 EXIT_CONFIG_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+
+def _stamp(path: Path) -> tuple[int, int] | None:
+    """(inode, mtime) of a file, None when absent: a rename-written file always gets a new
+    inode, so a changed stamp means the file was written."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return st.st_ino, st.st_mtime_ns
+
+
+def _plain_config(cfg: DictConfig) -> dict[str, Any]:
+    try:
+        data = OmegaConf.to_container(cfg, resolve=True)
+    except Exception:  # an interpolation that does not resolve: keep it as written
+        data = OmegaConf.to_container(cfg, resolve=False)
+    return {str(k): v for k, v in data.items()} if isinstance(data, dict) else {}
 
 
 def run_config(cfg: DictConfig, run_dir: Path) -> int:
-    """Run the trial described by a composed config; returns the process exit code."""
+    """Run the trial described by a composed config; returns the process exit code.
+
+    0: the trial ran and every output was written. 1: the trial failed, or an output (first of
+    all result.json) could not be written. 2: a configuration error. A failure is written to
+    result.json (``status: error`` with its stage) whenever the disk takes it.
+    """
     from taskgrasp_core.pipeline import run_trial, summary
 
     try:
@@ -37,30 +69,144 @@ def run_config(cfg: DictConfig, run_dir: Path) -> int:
     except TaskGraspError as exc:
         log.error("%s", exc)
         print(f"taskgrasp: error: {exc}", file=sys.stderr)
+        record_failure(run_dir, _plain_config(cfg), "config", f"{type(exc).__name__}: {exc}")
         return EXIT_CONFIG_ERROR
+    before = _stamp(run_dir / "result.json")
     record = run_trial(settings, registry, pm, run_dir)
-    print(json.dumps({"run_dir": str(run_dir), **summary(record)}))
+    written = _stamp(run_dir / "result.json") not in (None, before)
+    print(json.dumps({"run_dir": str(run_dir), **summary(record), "result_written": written}))
+    code = 0
     if record.status == "error":
         print(f"taskgrasp: trial failed in {record.error_stage}: {record.error}", file=sys.stderr)
         # A configuration mistake found while building the trial is the user's to fix.
-        return EXIT_CONFIG_ERROR if record.config_error else EXIT_TRIAL_ERROR
-    return 0
+        code = EXIT_CONFIG_ERROR if record.config_error else EXIT_TRIAL_ERROR
+    for name, error in record.observer_failures.items():
+        print(f"taskgrasp: error: observer {name} failed: {error}", file=sys.stderr)
+    if not written:
+        print(
+            f"taskgrasp: error: the trial's result could not be written to "
+            f"{run_dir / 'result.json'}; its result is lost (status was {record.status})",
+            file=sys.stderr,
+        )
+    if (record.observer_failures or not written) and code == 0:
+        code = EXIT_TRIAL_ERROR
+    return code
+
+
+def _resumed(cfg: DictConfig, run_dir: Path) -> int | None:
+    """With ``resume=true``: the exit code of a kept result (None: run the trial)."""
+    if not cfg.get("resume"):
+        return None
+    result, why = resumable_result(run_dir, _plain_config(cfg))
+    if result is None:
+        log.info("resume: running %s (%s)", run_dir, why)
+        return None
+    status = result.get("status")
+    print(json.dumps({"run_dir": str(run_dir), "status": status, "skipped": "resume"}))
+    return EXIT_TRIAL_ERROR if status == "error" else 0
+
+
+def _job_outcome(run_dir: Path, code: int, skipped: bool) -> tuple[str, dict[str, Any]]:
+    """A finished job's state and the fields its state file records, from its result.json."""
+    try:
+        result = json.loads((run_dir / "result.json").read_text())
+    except (OSError, ValueError):
+        result = None
+    if not isinstance(result, dict):
+        return "failed", {
+            "status": "error",
+            "error_stage": "output",
+            "error": "the trial's result.json could not be written",
+            "exit_code": code,
+        }
+    fields = {
+        "status": result.get("status"),
+        "error_stage": result.get("error_stage"),
+        "error": result.get("error"),
+        "exit_code": code,
+    }
+    return ("skipped" if skipped else "done"), fields
+
+
+def run_job(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None, num: int | None) -> int:
+    """One Hydra job: resume or run the trial, and in a sweep keep its state file up to date.
+
+    Nothing raised by a trial escapes: in a sweep, one failed trial must not stop the others.
+    """
+    overrides: list[str] = []
+    started = time.time()
+    if sweep_dir is not None and num is not None:
+        from hydra.core.hydra_config import HydraConfig
+
+        overrides = list(HydraConfig.get().overrides.task)
+        write_job_state(
+            sweep_dir, num, "running", overrides=overrides, run_dir=str(run_dir), started=started
+        )
+    skipped = False
+    try:
+        code = _resumed(cfg, run_dir)
+        skipped = code is not None
+        if code is None:
+            code = run_config(cfg, run_dir)
+    except Exception as exc:  # outside the trial's stages: record it as the job's failure
+        log.error("job failed:\n%s", traceback.format_exc())
+        print(f"taskgrasp: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        record_failure(run_dir, _plain_config(cfg), "job", f"{type(exc).__name__}: {exc}")
+        code = EXIT_TRIAL_ERROR
+    if sweep_dir is not None and num is not None:
+        state, fields = _job_outcome(run_dir, code, skipped)
+        write_job_state(
+            sweep_dir,
+            num,
+            state,
+            overrides=overrides,
+            run_dir=str(run_dir),
+            started=started,
+            **fields,
+        )
+    return code
+
+
+def register_launchers() -> None:
+    """Register taskgrasp's launchers with Hydra (``hydra/launcher=joblib|ray|slurm|...``).
+
+    Hydra finds plugins by walking the ``hydra_plugins`` namespace on disk, which misses a
+    package installed in editable mode; registering by hand works for every install.
+    """
+    from hydra.core.plugins import Plugins
+
+    from hydra_plugins.taskgrasp_launchers import launchers
+
+    for cls in (
+        launchers.JoblibLauncher,
+        launchers.RayLauncher,
+        launchers.SlurmLauncher,
+        launchers.SlurmLocalLauncher,
+    ):
+        Plugins.instance().register(cls)
 
 
 def _hydra_entry() -> None:
     import hydra
     from hydra.core.hydra_config import HydraConfig
 
+    from hydra_plugins.taskgrasp_launchers import launchers
+
     register_schemas()
+    register_launchers()
+    # conf/hydra/launcher/{joblib,ray}.yaml take the names of the plugins' own configs on
+    # purpose (docs/sweeps.md), so Hydra checks them against those schemas, and says so.
+    warnings.filterwarnings("ignore", message=launchers.SCHEMA_MATCH_WARNING)
 
     @hydra.main(config_path=f"pkg://{CONFIG_MODULE}", config_name="config", version_base="1.3")
     def app(cfg: DictConfig) -> int:
-        run_dir = Path(HydraConfig.get().runtime.output_dir)
-        code = run_config(cfg, run_dir)
-        # In a sweep, one failed trial must not stop the others: record it and go on.
-        mode = HydraConfig.get().mode
-        if mode is not None and mode.name == "MULTIRUN":
-            return code
+        hc = HydraConfig.get()
+        run_dir = Path(hc.runtime.output_dir)
+        multirun = hc.mode is not None and hc.mode.name == "MULTIRUN"
+        if multirun:
+            code = run_job(cfg, run_dir, Path(str(hc.sweep.dir)), int(hc.job.num))
+            return code  # the sweep goes on; its summary gives the exit code
+        code = run_job(cfg, run_dir, None, None)
         if code:
             sys.exit(code)
         return code
@@ -68,15 +214,62 @@ def _hydra_entry() -> None:
     app()
 
 
+def _is_config_error(exc: BaseException | None) -> bool:
+    """Whether Hydra stopped on a configuration problem (composition, overrides, schema)."""
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    return isinstance(exc, HydraException | OmegaConfBaseException)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
-    """``taskgrasp [overrides...]``: run one trial, or a sweep with ``-m``."""
+    """``taskgrasp [overrides...]``: run one trial, or a sweep with ``-m``.
+
+    Exit codes: 0 every trial ran and was written (or kept by ``resume=true``); 1 a trial (or
+    any job of a sweep) failed or lost its result; 2 a configuration error, Hydra's included;
+    130 interrupted (finished trials are kept: rerun with ``resume=true``).
+    """
     args = _with_selection(list(sys.argv[1:] if argv is None else argv))
+    if any(a.split("=", 1)[0] == "--experimental-rerun" for a in args):
+        print(
+            "taskgrasp: error: --experimental-rerun is turned off: it unpickles "
+            ".hydra/config.pickle, and unpickling a file can run any code in it. Rerun a "
+            "trial from its overrides instead: taskgrasp $(cat <run dir>/.hydra/overrides.yaml "
+            "| sed 's/^- //') hydra.run.dir=<run dir>",
+            file=sys.stderr,
+        )
+        sys.exit(EXIT_CONFIG_ERROR)
     problem = unknown_key_problem(args)
     if problem:
         print(f"taskgrasp: error: {problem}", file=sys.stderr)
         sys.exit(EXIT_CONFIG_ERROR)
     sys.argv = [sys.argv[0] if sys.argv else "taskgrasp", *args]
-    _hydra_entry()
+    sweep.LAST = None
+    try:
+        _hydra_entry()
+    except SystemExit as exc:
+        counts = sweep.finish_sweep()  # a launcher that gave up: still say what was done
+        if exc.code == 1 and _is_config_error(exc.__context__):
+            sys.exit(EXIT_CONFIG_ERROR)
+        if counts is not None and not exc.code:
+            sys.exit(sweep.sweep_exit_code(counts))
+        raise
+    except KeyboardInterrupt:
+        sweep.finish_sweep()
+        print(
+            "taskgrasp: interrupted; every finished trial is kept: rerun the same command "
+            "with resume=true to run only the rest",
+            file=sys.stderr,
+        )
+        sys.exit(EXIT_INTERRUPTED)
+    except Exception as exc:  # HYDRA_FULL_ERROR=1 lets Hydra's own exceptions through
+        sweep.finish_sweep()
+        if _is_config_error(exc):
+            traceback.print_exc()
+            sys.exit(EXIT_CONFIG_ERROR)
+        raise
+    if sweep.LAST is not None:
+        sys.exit(sweep.sweep_exit_code(sweep.LAST))
 
 
 def unknown_key_problem(args: Sequence[str]) -> str | None:

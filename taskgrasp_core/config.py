@@ -131,9 +131,14 @@ class OutputConf:
 
 @dataclass
 class RootConf:
-    """The whole trial configuration."""
+    """The whole trial configuration.
+
+    ``resume``: keep a complete, valid result.json already in the run's folder (written for
+    the same config) instead of running the trial again; see docs/sweeps.md.
+    """
 
     seed: int = 0
+    resume: bool = False
     object: ObjectConf = field(default_factory=ObjectConf)
     task: TaskConf = field(default_factory=TaskConf)
     constraints: ConstraintsConf = field(default_factory=ConstraintsConf)

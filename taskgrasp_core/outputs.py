@@ -1,13 +1,15 @@
 """Built-in trial observers: result.json, cloud.ply (coloured by score) and scene.png.
 
 Registered through the same entry-point group as every other plugin, so a user can block or
-replace them. ``RESULT_SCHEMA_VERSION`` changes whenever a key of result.json changes.
+replace them. ``RESULT_SCHEMA_VERSION`` changes whenever a key of result.json changes. Every file
+is written to a temporary file and renamed (:mod:`taskgrasp_core.files`): a full disk or a kill
+leaves the old file or none, never a cut one, and result.json is strict JSON.
 """
 
 from __future__ import annotations
 
 import json
-import math
+import logging
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -15,12 +17,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from taskgrasp_core.files import clean_for_json, write_atomic
 from taskgrasp_core.geometry import invert, transform_points
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.records import TrialRecord
 from taskgrasp_core.types import CameraSpec, Grasp, Keypoints3D, ScoredGrasp
 
-RESULT_SCHEMA_VERSION = 2
+RESULT_SCHEMA_VERSION = 3
+log = logging.getLogger("taskgrasp")
 
 
 def _list(a: Any) -> Any:
@@ -142,6 +146,56 @@ def result_dict(record: TrialRecord) -> dict[str, Any]:
         "cloud_points": 0 if record.cloud is None else len(record.cloud),
         "timings_s": {k: round(v, 4) for k, v in record.timings_s.items()},
         "config": s.config,
+        "nonfinite_values": [],  # filled by result_json: keys whose NaN/inf became null
+    }
+
+
+def failure_result(config: Mapping[str, Any], stage: str, error: str) -> dict[str, Any]:
+    """A result.json for a job that failed before (or around) its trial, with no record: the
+    keys of :func:`result_dict`, ``status: error``, ``stage`` and ``error``, names taken from
+    ``config`` where it has them (``"unknown"`` where not), every measurement null."""
+
+    def name(group: str, key: str = "name") -> str:
+        node = config.get(group)
+        value = node.get(key) if isinstance(node, Mapping) else None
+        return str(value) if value is not None else "unknown"
+
+    seed = config.get("seed")
+    return {
+        "schema_version": RESULT_SCHEMA_VERSION,
+        "status": "error",
+        "error": error,
+        "error_stage": stage,
+        "object": {
+            "class": name("object"),
+            "instance": name("object", "instance"),
+            "scale": None,
+            "T_world_obj_initial": None,
+            "T_world_obj_rest": None,
+        },
+        "task": name("task"),
+        "sim": name("sim"),
+        "gripper": name("gripper"),
+        "fusion": name("fusion"),
+        "keypoints_detector": name("keypoints"),
+        "seed": seed if isinstance(seed, int) else None,
+        "task_model": None,
+        "grasp": None,
+        "score": None,
+        "candidates": None,
+        "execution": None,
+        "task_suitable": None,
+        "suitability": None,
+        "judgements": {},
+        "keypoints_source": None,
+        "keypoints": None,
+        "keypoints_confidence": None,
+        "keypoints_missing": None,
+        "keypoints_truth": None,
+        "cloud_points": 0,
+        "timings_s": {},
+        "config": dict(config),
+        "nonfinite_values": [],
     }
 
 
@@ -196,7 +250,7 @@ def write_ply(
         f"{c[0]} {c[1]} {c[2]} {s:.4f}"
         for p, n, c, s in zip(points, normals, colours, scalar, strict=True)
     ]
-    path.write_text(header + "\n" + "\n".join(rows) + "\n")
+    write_atomic(path, header + "\n" + "\n".join(rows) + "\n")
 
 
 def colormap(values: NDArray[np.float64]) -> NDArray[np.uint8]:
@@ -288,23 +342,30 @@ def scene_picture(record: TrialRecord) -> NDArray[np.uint8] | None:
     return img[:, :, ::-1]
 
 
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return str(value)
+def result_json(record: TrialRecord) -> str:
+    """result.json's text: strict JSON (``allow_nan=False``), each NaN or infinity written as
+    null and named under ``nonfinite_values``."""
+    data, notes = clean_for_json(result_dict(record))
+    if notes:
+        log.warning("result.json: non-finite values written as null: %s", ", ".join(notes))
+    data["nonfinite_values"] = notes
+    return json.dumps(data, indent=2, allow_nan=False)
+
+
+def write_png(path: Path, rgb: NDArray[np.uint8]) -> None:
+    """An RGB image as PNG, through a temporary file and a rename."""
+    import cv2
+
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[:, :, ::-1]))
+    if not ok:
+        raise OSError(f"{path}: OpenCV could not encode a {rgb.shape} image as PNG")
+    write_atomic(path, buf.tobytes())
 
 
 @hookimpl
 def taskgrasp_trial_finished(record: TrialRecord, run_dir: Path) -> None:
     """Write result.json first (it must survive a failing picture), then PLY and PNG."""
-    import cv2
-
-    result = json.dumps(result_dict(record), indent=2, default=_json_default)
-    (run_dir / "result.json").write_text(result)
+    write_atomic(run_dir / "result.json", result_json(record))
     out = record.settings.output
     if out.cloud_ply and record.cloud is not None and len(record.cloud):
         scores = point_scores(record)
@@ -318,7 +379,7 @@ def taskgrasp_trial_finished(record: TrialRecord, run_dir: Path) -> None:
     if out.scene_png:
         img = scene_picture(record)
         if img is not None:
-            cv2.imwrite(str(run_dir / "scene.png"), img[:, :, ::-1])
+            write_png(run_dir / "scene.png", img)
     if out.views_png:
         for v in record.views:
-            cv2.imwrite(str(run_dir / f"{v.camera.name}_rgb.png"), v.rgb[:, :, ::-1])
+            write_png(run_dir / f"{v.camera.name}_rgb.png", v.rgb)

@@ -130,7 +130,7 @@ def run_trial(
                 sim.close()
             except Exception:
                 log.warning("simulator close failed", exc_info=True)
-    notify_observers(pm, record, run_dir)
+    record.observer_failures = notify_observers(pm, record, run_dir)
     return record
 
 
@@ -391,18 +391,21 @@ def judge_tasks(
     return out
 
 
-def notify_observers(pm: pluggy.PluginManager, record: TrialRecord, run_dir: Path) -> list[str]:
+def notify_observers(
+    pm: pluggy.PluginManager, record: TrialRecord, run_dir: Path
+) -> dict[str, str]:
     """Call every observer; one that raises is logged and the others still run.
 
-    Returns the names of observers that failed.
+    Returns each failed observer's plugin name with its error (``"OSError: [Errno 28] No
+    space left on device"``); empty when every observer wrote its files.
     """
     run_dir.mkdir(parents=True, exist_ok=True)
-    failed = []
+    failed: dict[str, str] = {}
     for impl in pm.hook.taskgrasp_trial_finished.get_hookimpls():
         try:
             impl.function(record=record, run_dir=run_dir)
-        except Exception:
-            failed.append(impl.plugin_name)
+        except Exception as exc:
+            failed[impl.plugin_name] = f"{type(exc).__name__}: {exc}"
             log.error("observer %s failed:\n%s", impl.plugin_name, traceback.format_exc())
     return failed
 

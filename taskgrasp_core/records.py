@@ -67,6 +67,8 @@ class TrialRecord:
     overview_before: np.ndarray | None = None
     overview_after: np.ndarray | None = None
     timings_s: dict[str, float] = field(default_factory=dict)
+    # Observers that raised, each with its error (filled after the trial by notify_observers).
+    observer_failures: dict[str, str] = field(default_factory=dict)
 
     @property
     def views(self) -> tuple[RGBDView, ...]:

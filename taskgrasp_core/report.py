@@ -21,15 +21,14 @@ import csv
 import io
 import json
 import math
-import os
 import sys
-import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from taskgrasp_core.errors import InputError
+from taskgrasp_core.files import write_atomic
 
 # Exit codes (docs/report.md).
 # 0: every result found was read, and no job of a sweep lacks its result.
@@ -386,30 +385,18 @@ def _read_overrides(job_dir: Path) -> tuple[str, ...] | None:
 
 
 def expected_jobs(multirun_yaml: Path) -> list[tuple[str, ...]] | None:
-    """The override lists of every job of a basic-sweeper multirun, from its multirun.yaml.
-
-    Hydra's basic sweeper expands ``hydra.sweeper.params`` and then the command line's task
-    overrides into their cartesian product; this calls the same expansion. None when the file
-    cannot be read, the sweep used another sweeper, or the expansion fails (a glob sweep, a
-    Hydra without that function): the report then counts job folders only.
-    """
+    """The override lists of every job of a basic-sweeper multirun, from its multirun.yaml
+    (:func:`taskgrasp_core.sweep.expand_jobs`). None when the file cannot be read or the
+    expansion fails: the report then counts job folders only."""
     import yaml
+
+    from taskgrasp_core.sweep import expand_jobs
 
     try:
         hydra = yaml.safe_load(multirun_yaml.read_text())["hydra"]
-        sweeper = hydra.get("sweeper") or {}
-        if not str(sweeper.get("_target_", "")).endswith("BasicSweeper"):
-            return None
-        params = sweeper.get("params") or {}
-        args = [f"{k}={v}" for k, v in params.items()] + list(hydra["overrides"]["task"])
-        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
-        from hydra.core.override_parser.overrides_parser import OverridesParser
-
-        overrides = OverridesParser.create().parse_overrides(args)
-        batches = BasicSweeper.split_arguments(overrides, None)
-        return [tuple(job) for batch in batches for job in batch]
     except Exception:  # any failure here only costs the never-started check
         return None
+    return expand_jobs(hydra) if isinstance(hydra, dict) else None
 
 
 def _shared(jobs: Iterable[tuple[str, ...] | None]) -> set[str]:
@@ -909,38 +896,12 @@ def chart(table: TableOne, path: Path, title: str, subtitle: str = "") -> None:
     fig.tight_layout(rect=(0, 0, 1, top - 0.025))
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
-    _write_atomic(path, buf.getvalue())
+    write_atomic(path, buf.getvalue())
 
 
 # ---------------------------------------------------------------------------------------------
 # Output and the console script
 # ---------------------------------------------------------------------------------------------
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    """Write a regular file by way of a temporary file beside it and a rename, so a reader
-    never sees half a file. A symlink is written through to its target; a path that is not a
-    regular file (``/dev/stdout``, a pipe, ``/dev/null``) is written in place, never replaced.
-    """
-    path = path.resolve()
-    if path.exists() and not path.is_file():
-        with path.open("wb") as f:
-            f.write(data)
-        return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # mkstemp makes the file 0600; give it the mode a plain open() would (or the old file's).
-    umask = os.umask(0)
-    os.umask(umask)
-    mode = path.stat().st_mode & 0o7777 if path.exists() else 0o666 & ~umask
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _csv(records: Sequence[Mapping[str, Any]]) -> str:
@@ -1052,9 +1013,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     markdown = f"{body}\n\n{legend}\n\n{_problems_markdown(result, notes)}\n"
     try:
         if args.md:
-            _write_atomic(args.md, markdown.encode())
+            write_atomic(args.md, markdown.encode())
         if args.csv:
-            _write_atomic(args.csv, _csv(records).encode())
+            write_atomic(args.csv, _csv(records).encode())
         if args.chart:
             n = sum(mc.stable.n for models in classes.rows.values() for mc in models.values())
             errors = sum(len(ts) for ts in error_groups(result.trials).values())

@@ -27,8 +27,16 @@ def _keys(node: object) -> list[str]:
     return out
 
 
+# conf/hydra/ holds launcher settings: Hydra plugins' own keys, documented by the plugins
+# (docs/sweeps.md names the ones taskgrasp sets), as the hydra: node of any file is skipped.
 @pytest.mark.parametrize(
-    "path", sorted(p for p in CONF.rglob("*.yaml") if p.parent.name != "experiment"), ids=str
+    "path",
+    sorted(
+        p
+        for p in CONF.rglob("*.yaml")
+        if p.parent.name != "experiment" and "hydra" not in p.relative_to(CONF).parts
+    ),
+    ids=str,
 )
 def test_every_config_key_is_documented(path):
     data = yaml.safe_load(path.read_text()) or {}

@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 from taskgrasp_core.errors import InputError
+from taskgrasp_core.files import write_atomic
 from taskgrasp_core.report import (
     EXIT_INCOMPLETE,
     EXIT_OK,
@@ -26,7 +27,6 @@ from taskgrasp_core.report import (
     DamagedResultError,
     Proportion,
     _empty_label,
-    _write_atomic,
     build_parser,
     group_rows,
     main,
@@ -412,7 +412,7 @@ def test_outputs_replace_regular_files_only(tmp_path):
     os.mkfifo(fifo)
     reader = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)
     try:
-        _write_atomic(fifo, b"table")
+        write_atomic(fifo, b"table")
         assert stat.S_ISFIFO(fifo.lstat().st_mode)
         assert os.read(reader, 100) == b"table"
     finally:
@@ -421,16 +421,16 @@ def test_outputs_replace_regular_files_only(tmp_path):
     target.write_text("old")
     link = tmp_path / "link.md"
     link.symlink_to(target)
-    _write_atomic(link, b"new")
+    write_atomic(link, b"new")
     assert link.is_symlink() and target.read_text() == "new"
-    _write_atomic(tmp_path / "sub" / "t.csv", b"a,b\n")
+    write_atomic(tmp_path / "sub" / "t.csv", b"a,b\n")
     assert (tmp_path / "sub" / "t.csv").read_text() == "a,b\n"
     assert [p.name for p in (tmp_path / "sub").iterdir()] == ["t.csv"]  # no temporary left
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE((tmp_path / "sub" / "t.csv").stat().st_mode) == 0o666 & ~umask
     target.chmod(0o640)
-    _write_atomic(target, b"again")
+    write_atomic(target, b"again")
     assert stat.S_IMODE(target.stat().st_mode) == 0o640
 
 
