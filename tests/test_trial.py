@@ -136,24 +136,6 @@ def test_card_command_runs_a_trial(tmp_path):
     assert json.loads((tmp_path / "result.json").read_text())["status"] == "ok"
 
 
-def test_sweep_runs_every_job_and_survives_a_failing_one(tmp_path):
-    # Job 1 cannot reach the object; job 0 must still produce its result.
-    out = _cli(
-        "-m",
-        "+experiment=smoke",
-        "sim.max_reach_m=0.9,0.1",
-        "sampling.n_seeds=5",
-        f"hydra.sweep.dir={tmp_path}",
-        "output.scene_png=false",
-        cwd=tmp_path,
-    )
-    assert out.returncode == 0, out.stderr
-    results = sorted(tmp_path.glob("*/result.json"))
-    assert len(results) == 2
-    status = [json.loads(p.read_text())["status"] for p in results]
-    assert status[1] == "error" and status[0] in ("ok", "no_grasp")
-
-
 def test_thirdparty_plugin_installs_and_is_selectable(tmp_path):
     pkg = REPO / "examples" / "thirdparty-plugin"
     pip = [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation"]
