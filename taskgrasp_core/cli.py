@@ -106,12 +106,17 @@ def _resumed(cfg: DictConfig, run_dir: Path) -> int | None:
     return EXIT_TRIAL_ERROR if status == "error" else 0
 
 
-def _job_outcome(run_dir: Path, code: int, skipped: bool) -> tuple[str, dict[str, Any]]:
-    """A finished job's state and the fields its state file records, from its result.json."""
-    try:
-        result = json.loads((run_dir / "result.json").read_text())
-    except (OSError, ValueError):
-        result = None
+def _job_outcome(
+    run_dir: Path, code: int, skipped: bool, written: bool
+) -> tuple[str, dict[str, Any]]:
+    """A finished job's state and the fields its state file records, from its result.json
+    (``written``: this job wrote it, or resume kept it)."""
+    result = None
+    if written:
+        try:
+            result = json.loads((run_dir / "result.json").read_text())
+        except (OSError, ValueError):
+            result = None
     if not isinstance(result, dict):
         return "failed", {
             "status": "error",
@@ -128,6 +133,15 @@ def _job_outcome(run_dir: Path, code: int, skipped: bool) -> tuple[str, dict[str
     return ("skipped" if skipped else "done"), fields
 
 
+def _job_state(sweep_dir: Path, num: int, state: str, **fields: Any) -> None:
+    """Write a job's state file; a failure (a full disk) is logged, never raised: the state
+    files feed the progress bar, the trial's own record is its result.json."""
+    try:
+        write_job_state(sweep_dir, num, state, **fields)
+    except OSError as exc:
+        log.error("job %d: could not write its state file: %s", num, exc)
+
+
 def run_job(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None, num: int | None) -> int:
     """One Hydra job: resume or run the trial, and in a sweep keep its state file up to date.
 
@@ -139,10 +153,11 @@ def run_job(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None, num: int | N
         from hydra.core.hydra_config import HydraConfig
 
         overrides = list(HydraConfig.get().overrides.task)
-        write_job_state(
+        _job_state(
             sweep_dir, num, "running", overrides=overrides, run_dir=str(run_dir), started=started
         )
     skipped = False
+    before = _stamp(run_dir / "result.json")
     try:
         code = _resumed(cfg, run_dir)
         skipped = code is not None
@@ -154,8 +169,9 @@ def run_job(cfg: DictConfig, run_dir: Path, sweep_dir: Path | None, num: int | N
         record_failure(run_dir, _plain_config(cfg), "job", f"{type(exc).__name__}: {exc}")
         code = EXIT_TRIAL_ERROR
     if sweep_dir is not None and num is not None:
-        state, fields = _job_outcome(run_dir, code, skipped)
-        write_job_state(
+        written = skipped or _stamp(run_dir / "result.json") not in (None, before)
+        state, fields = _job_outcome(run_dir, code, skipped, written)
+        _job_state(
             sweep_dir,
             num,
             state,
