@@ -14,7 +14,9 @@ measurement; MUJOCO_GL=egl, one thread per worker). Each measurement is one
   ``task.also_judge=[]``): 2N trials, the sweep before item 4.
 
 Rates come from the job state files (first job's start to last job's end: the pool's steady
-state, without the ~10 s of process start); the command's wall time is printed beside them.
+state, without the ~10 s of process start); the command's wall time is printed beside them,
+and the CPU seconds per trial (the command and its workers), which do not depend on how busy
+a shared machine is: 530 trials x CPU per trial / 2 cores is the idle-machine estimate.
 Target (issue 11): the 530 trials in <= 30 min on the 2-core machine with MuJoCo.
 """
 
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -45,9 +48,13 @@ def sweep(name: str, args: list[str], n_jobs: int, root: Path) -> dict[str, floa
         f"hydra.launcher.n_jobs={n_jobs}",
         f"hydra.sweep.dir={out}",
     ]
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # CPU seconds of the command and its reaped workers: what the trials cost on an idle machine.
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     states = [json.loads(p.read_text()) for p in (out / ".taskgrasp" / "jobs").glob("*.json")]
     ok = sum(1 for s in states if s.get("status") in ("ok", "no_grasp"))
     first = min(float(s["started"]) for s in states)
@@ -56,8 +63,9 @@ def sweep(name: str, args: list[str], n_jobs: int, root: Path) -> dict[str, floa
     print(
         f"{name:24s} jobs {len(states):2d} ({ok} ok/no_grasp, exit {proc.returncode})  "
         f"wall {wall:6.1f} s  jobs span {span:6.1f} s  {len(states) / span * 60:5.2f} trials/min"
+        f"  CPU {cpu / len(states):5.1f} s/trial"
     )
-    return {"jobs": len(states), "wall_s": wall, "span_s": span}
+    return {"jobs": len(states), "wall_s": wall, "span_s": span, "cpu_s": cpu}
 
 
 def main(argv: list[str]) -> int:
@@ -87,6 +95,14 @@ def main(argv: list[str]) -> int:
         f"({per_task['span_s'] / judged['span_s']:.2f}x)"
     )
     rate_t1 = judged["jobs"] / judged["span_s"] * 60
+    cpu_t1 = judged["cpu_s"] / judged["jobs"]
+    idle = TABLE_I_AND_HAMMER_TRIALS * cpu_t1 / 2 / 60
+    print(
+        f"on an idle 2-core machine (CPU time per trial of Table I's settings, {cpu_t1:.1f} s, "
+        f"over 2 cores, process start included): {idle:.0f} min for "
+        f"{TABLE_I_AND_HAMMER_TRIALS} trials; target <= {TARGET_MIN:.0f} min: "
+        f"{'met' if idle <= TARGET_MIN else 'NOT met'}"
+    )
     for what, rate in (("the default trial", rate2), ("Table I's settings", rate_t1)):
         minutes = TABLE_I_AND_HAMMER_TRIALS / rate
         verdict = "met" if minutes <= TARGET_MIN else "NOT met"

@@ -12,8 +12,10 @@ selects them under the names users know: ``hydra/launcher=joblib``, ``ray``, ``s
 
 joblib's process pool (loky) kills every worker when one dies, so the jobs running beside the
 dead one die too, through no fault of theirs. After a break the launcher runs each job that was
-running alone (one worker): a job that dies alone is the cause and is recorded; the others,
-and the jobs never started, go back to the parallel pool.
+running alone, in a pool of one worker process: a job that dies alone is the cause and is
+recorded; the others, and the jobs never started, go back to the parallel pool. (joblib runs
+``n_jobs=1`` in the launcher's own process, where a kill would end the sweep; this launcher
+runs it in one worker process instead.)
 """
 
 from __future__ import annotations
@@ -60,6 +62,13 @@ def finished_return(overrides: Sequence[str], sweep_dir: Path, num: int) -> JobR
     ret.status = JobStatus.COMPLETED
     ret.return_value = int(state.get("exit_code") or 0)
     return ret
+
+
+def _exit_codes(exc: BaseException) -> str:
+    """The workers' exit codes loky names in a TerminatedWorkerError (``{SIGKILL(-9)}``)."""
+    text = " ".join(str(exc).split())
+    codes = text.rpartition("exit codes of the workers are")[2].split("Detailed")[0].strip()
+    return codes or "unknown"
 
 
 def _finished(sweep_dir: Path, num: int) -> bool:
@@ -132,7 +141,8 @@ class JoblibLauncher(_JoblibLauncher):
         from hydra.core.singleton import Singleton
         from hydra.core.utils import configure_log, filter_overrides, setup_globals
         from hydra_plugins.hydra_joblib_launcher._core import process_joblib_cfg
-        from joblib import Parallel, delayed
+        from joblib import Parallel, delayed, effective_n_jobs
+        from joblib.externals.loky import get_reusable_executor
         from joblib.externals.loky.process_executor import TerminatedWorkerError
 
         setup_globals()
@@ -154,47 +164,59 @@ class JoblibLauncher(_JoblibLauncher):
             log.info("\t#%d : %s", initial_job_idx + i, " ".join(filter_overrides(overrides)))
         singleton_state = Singleton.get_state()
         results: dict[int, JobReturn] = {}
-        pending = list(range(len(job_overrides)))
-        alone: list[int] = []  # running at a break: each reruns in a pool of one
-        while pending or alone:
-            batch, cfg = (
-                ([alone.pop(0)], {**joblib_cfg, "n_jobs": 1}) if alone else (pending, joblib_cfg)
+
+        def args(i: int) -> tuple[Any, ...]:
+            return (
+                initial_job_idx + i,
+                job_overrides[i],
+                self.hydra_context,
+                self.config,
+                self.task_function,
+                singleton_state,
             )
-            if batch is pending:
-                pending = []
+
+        def alone(i: int) -> None:
+            # joblib runs n_jobs=1 in this very process, where a kill would end the sweep:
+            # a pool of one worker process keeps the launcher out of harm's way.
+            num = initial_job_idx + i
+            try:
+                future = get_reusable_executor(max_workers=1).submit(execute_job, *args(i))
+                results[i] = future.result()
+            except TerminatedWorkerError as exc:
+                why = f"the worker running the trial died (exit code {_exit_codes(exc)})"
+                results[i] = failed_return(job_overrides[i], sweep_dir, num, why)
+
+        pending = list(range(len(job_overrides)))
+        if effective_n_jobs(joblib_cfg.get("n_jobs")) == 1:
+            for i in pending:
+                alone(i)
+            pending = []
+        while pending:
+            batch, pending = pending, []
             since = time.time()
             try:
-                runs = Parallel(**cfg)(
-                    delayed(execute_job)(
-                        initial_job_idx + i,
-                        job_overrides[i],
-                        self.hydra_context,
-                        self.config,
-                        self.task_function,
-                        singleton_state,
-                    )
-                    for i in batch
-                )
+                runs = Parallel(**joblib_cfg)(delayed(execute_job)(*args(i)) for i in batch)
                 results.update(zip(batch, runs, strict=True))
             except TerminatedWorkerError as exc:
-                error = " ".join(str(exc).split())
-                codes = error.rpartition("exit codes of the workers are")[2].split("Detailed")[0]
+                running = []
                 for i in batch:
                     num = initial_job_idx + i
                     if _finished(sweep_dir, num):
                         results[i] = finished_return(job_overrides[i], sweep_dir, num)
-                    elif len(batch) == 1:
-                        why = f"the worker running the trial died (exit code {codes.strip()})"
-                        results[i] = failed_return(job_overrides[i], sweep_dir, num, why)
                     elif _started(sweep_dir, num, since):
-                        alone.append(i)
+                        running.append(i)
                     else:
                         pending.append(i)
                 log.warning(
-                    "a joblib worker died; %d jobs that were running rerun one at a time, %d wait",
-                    len(alone),
+                    "a joblib worker died (exit codes %s); the %d jobs that were running rerun "
+                    "one at a time (a job whose worker dies alone is recorded as failed), then "
+                    "the %d not started go back to the pool",
+                    _exit_codes(exc),
+                    len(running),
                     len(pending),
                 )
+                for i in running:
+                    alone(i)
         return [results[i] for i in range(len(job_overrides))]
 
 
