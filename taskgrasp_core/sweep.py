@@ -390,7 +390,7 @@ class SweepProgress:
                 file=self.stream,
                 unit="trial",
                 dynamic_ncols=True,
-                bar_format="{desc}{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [{elapsed}] "
+                bar_format="{desc}{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [{elapsed}]"
                 "{postfix}",
                 desc="sweep ",
             )
