@@ -98,7 +98,37 @@ def test_a_trial_whose_result_cannot_be_written_exits_1_and_says_so(
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
 
 
-# --- item 3: exit codes -------------------------------------------------------------------------
+# --- item 3: a diverging simulation, exit codes --------------------------------------------------
+
+
+def test_a_diverging_simulation_is_a_recorded_failure_of_its_stage(compose, tmp_path):
+    import functools
+
+    from taskgrasp_core.config import unpack
+    from taskgrasp_core.errors import SimulationError
+    from taskgrasp_core.pipeline import run_trial
+    from taskgrasp_core.plugins import build_registry, discover
+
+    pm, infos = discover()
+    registry = build_registry(pm, infos)
+    real = registry.factories["simulators"]["mujoco"]
+
+    @functools.wraps(real)
+    def diverging(**settings):
+        sim = real(**settings)
+
+        def execute(*_a, **_k):
+            raise SimulationError("MuJoCo diverged: non-finite qacc at t=0.42 s")
+
+        sim.execute = execute
+        return sim
+
+    registry.factories["simulators"]["mujoco"] = diverging
+    record = run_trial(unpack(compose(*TINY)), registry, pm, tmp_path)
+    assert record.status == "error" and record.error_stage == "execution"
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["error_stage"] == "execution" and "diverged" in result["error"]
+    assert result["execution"] is None and result["grasp"] is not None
 
 
 def test_hydra_config_errors_exit_2(tmp_path):
