@@ -94,6 +94,17 @@ def main(argv: list[str]) -> int:
         f"{per_task['span_s']:.0f} s for the same grasps run per task "
         f"({per_task['span_s'] / judged['span_s']:.2f}x)"
     )
+    # The per-task sweep runs the same grasps as the judged-twice one, twice over: the CPU
+    # they differ by is what a trial costs beyond the process starts both pay.
+    marginal = (per_task["cpu_s"] - judged["cpu_s"]) / (per_task["jobs"] - judged["jobs"])
+    fixed = judged["cpu_s"] - judged["jobs"] * marginal
+    idle_marginal = (fixed + TABLE_I_AND_HAMMER_TRIALS * marginal) / 2 / 60
+    print(
+        f"CPU per trial beyond process start (Table I baseline settings): {marginal:.1f} s; "
+        f"start {fixed:.0f} s: {TABLE_I_AND_HAMMER_TRIALS} trials on an idle 2-core machine "
+        f"~{idle_marginal:.0f} min; target <= {TARGET_MIN:.0f} min: "
+        f"{'met' if idle_marginal <= TARGET_MIN else 'NOT met'}"
+    )
     rate_t1 = judged["jobs"] / judged["span_s"] * 60
     cpu_t1 = judged["cpu_s"] / judged["jobs"]
     idle = TABLE_I_AND_HAMMER_TRIALS * cpu_t1 / 2 / 60
