@@ -3,10 +3,12 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 
+from taskgrasp_core.files import write_atomic
 from taskgrasp_core.hands import hand_points_world
 from taskgrasp_core.records import TrialRecord
 
@@ -61,6 +63,8 @@ def write_candidates_png(record: TrialRecord, path: Path, n: int = 5) -> bool:
         f"{s.object.name} / {s.task} / {record.gripper.name}: best {len(grasps)} candidates"
     )
     fig.tight_layout()
-    fig.savefig(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
     plt.close(fig)
+    write_atomic(path, buf.getvalue())  # a crash mid-write leaves no half picture
     return True
