@@ -9,10 +9,10 @@ import pytest
 
 from taskgrasp_core.geometry import make_pose
 from taskgrasp_core.scoring import ScoringContext
-from taskgrasp_core.types import Grasp, SurfaceCloud
+from taskgrasp_core.types import SurfaceCloud
 from taskgrasp_plugins.constraints.criteria import ContactAngle, TableClearance
 from taskgrasp_plugins.grippers.panda import PandaGripper
-from taskgrasp_plugins.grippers.panda_spec import opening_m
+from taskgrasp_plugins.grippers.panda_spec import opening_m, panda_grasp
 from taskgrasp_plugins.grippers.sampling import SeedSampler, seed_frame
 
 
@@ -154,6 +154,11 @@ def plate_cloud(thickness=0.003, width=0.04, length=0.06, centre=(0.5, 0.0), sup
     return SurfaceCloud(P, N, np.zeros(len(P)), np.zeros(len(P)))
 
 
+def _width(g):
+    """Opening between the pads of a Panda grasp (the sum of its two finger joints)."""
+    return float(g.joint_positions[0] + g.joint_positions[1])
+
+
 FLAT = dict(
     support_clearance_m=0.0,
     max_retreat_m=0.02,
@@ -180,7 +185,7 @@ def test_flat_object_pinched_level_with_fingertips_on_the_support():
     assert not TableClearance()(g, ctx)  # the fingertips are on the support, not 3 mm above
     assert abs(g.T_world_gripper[2, 1]) < 1e-6  # closing axis level
     assert g.T_world_gripper[2, 2] == pytest.approx(-1.0)  # approach straight down
-    assert g.width_m == pytest.approx(0.04, abs=1e-6)
+    assert _width(g) == pytest.approx(0.04, abs=1e-6)
     tip_z = g.T_world_gripper[2, 3] - 0.0088
     assert tip_z == pytest.approx(support, abs=1e-3)
     # A candidate tilted 10 degrees about its closing axis is levelled upright too.
@@ -205,12 +210,12 @@ def test_points_below_the_support_are_not_the_object():
     R = np.column_stack([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
     R[:, 0] = np.cross(R[:, 1], R[:, 2])  # closing along world y, approach down
     T = make_pose(R, (0.5, 0.0, support + 0.0088))
-    keep_all = PandaGripper(**{**FLAT, "below_support_tol_m": float("inf")})
+    keep_all = PandaGripper(**{**FLAT, "below_support_tol_m": None})
     kept = keep_all.close_on(cloud, T, support)
     g = PandaGripper(**FLAT).close_on(cloud, T, support)
-    assert g is not None and g.width_m == pytest.approx(0.04, abs=1e-6)
+    assert g is not None and _width(g) == pytest.approx(0.04, abs=1e-6)
     # kept, the skirt collides with the fingers (margin) or widens the grasp
-    assert kept is None or kept.width_m > 0.05
+    assert kept is None or _width(kept) > 0.05
 
 
 def test_a_pad_touching_with_its_edge_is_no_grasp():
@@ -238,15 +243,15 @@ def test_table_filter_lets_fingertips_touch_but_not_the_palm():
     deep = PandaGripper(max_retreat_m=0.0).close_on(cloud, top_down(z=0.0168), 0.01)
     assert deep is not None and not TableClearance(fingertip_clearance_m=-0.001)(deep, ctx)
     # The palm keeps clearance_m: a horizontal approach with the hand's x axis vertical puts
-    # the palm (32 mm half-height) 12 mm into the support while the fingers (10.5 mm) clear it.
+    # the palm 5 mm into the support while the fingers stay 16 mm above it.
     R = np.column_stack([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
-    side = Grasp(
-        make_pose(R, (0.5, 0.0, 0.01 + 0.02)),
+    side = panda_grasp(
+        make_pose(R, (0.5, 0.0, 0.0366)),
         0.03,
         np.array([[0.5, 0.015, 0.03], [0.5, -0.015, 0.03]]),
         np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]),
         np.array([[0.0, -1.0, 0.0], [0.0, 1.0, 0.0]]),
-        pregrasp_width_m=0.05,
+        0.05,
     )
-    assert not TableClearance(fingertip_clearance_m=-0.1)(side, ctx)
-    assert TableClearance(clearance_m=-0.02)(side, ctx)
+    assert not TableClearance(fingertip_clearance_m=-0.01)(side, ctx)
+    assert TableClearance(clearance_m=-0.01, fingertip_clearance_m=0.003)(side, ctx)
