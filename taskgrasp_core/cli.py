@@ -190,6 +190,7 @@ def register_launchers() -> None:
     package installed in editable mode; registering by hand works for every install.
     """
     from hydra.core.plugins import Plugins
+    from hydra.plugins.plugin import Plugin
 
     from hydra_plugins.taskgrasp_launchers import launchers
 
@@ -199,7 +200,10 @@ def register_launchers() -> None:
         launchers.SlurmLauncher,
         launchers.SlurmLocalLauncher,
     ):
-        Plugins.instance().register(cls)
+        # Without its optional extra ([ray], [slurm]) a launcher has no Hydra base class:
+        # it is left out, and choosing it says which extra to install.
+        if isinstance(cls, type) and issubclass(cls, Plugin):
+            Plugins.instance().register(cls)
 
 
 def _hydra_entry() -> None:
