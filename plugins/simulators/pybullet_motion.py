@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from taskgrasp_core.geometry import quat_xyzw_from_matrix
-from taskgrasp_plugins.simulators.common import ARM_LOWER, ARM_UPPER, FINGER_MAX_M, HOME_Q
+from taskgrasp_plugins.simulators.common import ARM_LOWER, ARM_UPPER, HOME_Q
 from taskgrasp_plugins.simulators.execution import (
     HandWaypoints,
     IKResult,
@@ -38,6 +38,8 @@ MAX_JOINT_STEP_RAD = 0.2
 # otherwise the other pre-grasp solutions are tried for a more exact one (MuJoCo's IK stops
 # at the same 0.2). *ours*
 PLAN_EXACT = 0.2
+# Step of the search for a collision-free start straight above the pre-grasp. *ours*
+RAISE_STEP_M = 0.03
 _LOWER = np.asarray(ARM_LOWER, dtype=np.float64)
 _UPPER = np.asarray(ARM_UPPER, dtype=np.float64)
 
@@ -57,8 +59,11 @@ class Plan:
 class MotionPlanner:
     """Plans the protocol's joint paths for ``robot`` around body ``object_id``.
 
-    ``approach_each_m`` is each finger's opening during transit and approach (the grasp's
-    pre-shape), used for the collision checks of the open hand.
+    ``approach_q`` is the hand's posture during transit and approach (the grasp's pre-shape;
+    None leaves the hand as it is), used for the collision checks of the open hand.
+    ``clear_z_m`` is a hand height at which the hand in that pre-shape clears the object by
+    construction (its top plus the hand's reach, ``execution.hand_reach_m``): the search for a
+    collision-free start above the pre-grasp goes at least that high.
     """
 
     robot: PybulletPanda
@@ -69,7 +74,8 @@ class MotionPlanner:
     ik_damping: float
     park_q: tuple[float, ...]
     path_step_m: float
-    approach_each_m: float = FINGER_MAX_M
+    approach_q: Float | None = None
+    clear_z_m: float = -math.inf
 
     def within(self, r: IKResult) -> bool:
         """Whether a solution is within the IK tolerance."""
@@ -109,9 +115,9 @@ class MotionPlanner:
         """
         robot = self.robot
         saved = robot.arm_q()
-        fingers = robot.finger_q()
-        lower = list(ARM_LOWER) + [0.0, 0.0]
-        upper = list(ARM_UPPER) + [FINGER_MAX_M, FINGER_MAX_M]
+        others = robot.other_q()
+        lower = list(ARM_LOWER) + robot.other_lower
+        upper = list(ARM_UPPER) + robot.other_upper
         pos = T_world_hand[:3, 3].tolist()
         quat = quat_xyzw_from_matrix(T_world_hand[:3, :3]).tolist()
         q = np.asarray(HOME_Q, dtype=np.float64)
@@ -127,7 +133,7 @@ class MotionPlanner:
                 lowerLimits=lower,
                 upperLimits=upper,
                 jointRanges=[u - lo for u, lo in zip(upper, lower, strict=True)],
-                restPoses=list(HOME_Q) + fingers,
+                restPoses=list(HOME_Q) + others,
                 maxNumIterations=200,
                 residualThreshold=1e-7,
             )
@@ -202,10 +208,10 @@ class MotionPlanner:
         often cannot follow the straight approach line exactly (seed 4 of the default sweep:
         joint 6 at 3.82 rad, the hand drifting to 2.5 deg off while still "within
         tolerance"), while another posture can. Leaves the arm where it was (``q_now``,
-        fingers as they were).
+        hand as it was).
         """
         robot = self.robot
-        fingers = robot.finger_q()
+        hand_q = robot.hand.q()
         tried: list[Float] = []
         best: IKResult | None = None
         first_why = ""
@@ -225,8 +231,7 @@ class MotionPlanner:
                 if chosen is not None and chosen.worst <= PLAN_EXACT:
                     break
         finally:
-            robot.set_arm(q_now)
-            robot.set_fingers(fingers)
+            robot.set_arm(q_now, hand_q=hand_q)
         if chosen is not None:
             return chosen, ""
         if not tried:
@@ -243,22 +248,24 @@ class MotionPlanner:
         """The protocol's joint paths starting from one pre-grasp solution.
 
         If the open hand at the pre-grasp intersects the object, the transit ends higher
-        (straight above, raised in 3 cm steps until clear) and a descent path is added.
+        (straight above, raised in 3 cm steps until clear, at least 10 steps and up to
+        ``clear_z_m``) and a descent path is added.
         """
         robot = self.robot
         worst = self.score(q_pre)
-        robot.set_arm(q_pre.q, fingers_m=self.approach_each_m)
+        robot.set_arm(q_pre.q, hand_q=self.approach_q)
         q_start = q_pre.q
         descend: list[Float] = []
         if robot.touching(self.object_id):
             T_above, q_above, clear = wp.pregrasp.copy(), q_pre.q, False
-            for _ in range(10):
-                T_above[2, 3] += 0.03
+            rise_m = self.clear_z_m + RAISE_STEP_M - float(wp.pregrasp[2, 3])
+            for _ in range(max(10, math.ceil(rise_m / RAISE_STEP_M))):
+                T_above[2, 3] += RAISE_STEP_M
                 r = self.solve(T_above, q_above)
                 if not self.within(r):
                     break
                 q_above = r.q
-                robot.set_arm(q_above, fingers_m=self.approach_each_m)
+                robot.set_arm(q_above, hand_q=self.approach_q)
                 if not robot.touching(self.object_id):
                     clear = True
                     break

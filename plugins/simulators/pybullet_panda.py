@@ -11,7 +11,10 @@ measures how much a verdict depends on the physics engine rather than on the gra
 Split by job, as the MuJoCo backend is:
 
 * :mod:`~taskgrasp_plugins.simulators.pybullet_scene`: the client, table, tray and object;
-* :mod:`~taskgrasp_plugins.simulators.pybullet_robot`: the Panda (joints, motors, fingers);
+* :mod:`~taskgrasp_plugins.simulators.pybullet_robot`: the Panda (joints, motors) with the
+  scene's hand mounted from its description, and
+  :mod:`~taskgrasp_plugins.simulators.pybullet_hand`: that hand's driver (a parallel jaw's two
+  fingers, or position motors and mimic followers for any other hand);
 * :mod:`~taskgrasp_plugins.simulators.pybullet_kinematics` and
   :mod:`~taskgrasp_plugins.simulators.pybullet_motion`: the numpy chain, IK and path planning;
 * :mod:`~taskgrasp_plugins.simulators.pybullet_render`: cameras;
@@ -44,18 +47,18 @@ from taskgrasp_core.types import (
     SceneSpec,
     SceneState,
 )
-from taskgrasp_plugins.simulators.common import FINGER_MAX_M
 from taskgrasp_plugins.simulators.execution import (
     CHECK_EVERY_S,
-    approach_opening_m,
     check_common_settings,
     grip_force_n,
+    hand_reach_m,
     hand_waypoints,
     left_scene_reason,
     runaway_reason,
     settle_failure,
     stability_verdict,
 )
+from taskgrasp_plugins.simulators.pybullet_hand import FINGER_EFFORT_N, PybulletPandaFingers
 from taskgrasp_plugins.simulators.pybullet_motion import MotionPlanner
 from taskgrasp_plugins.simulators.pybullet_render import render_ideal
 from taskgrasp_plugins.simulators.pybullet_robot import PybulletPanda
@@ -245,11 +248,11 @@ class PybulletPandaBackend:
         )
         client.call("setGravity", 0.0, 0.0, -9.81)
         self._static = build_environment(client, layout, self.table_friction)
-        self._robot = robot = PybulletPanda(client, layout)
-        robot.set_finger_friction(self.finger_friction, self.torsional_friction_m)
-        robot.set_arm(self.park_q, fingers_m=FINGER_MAX_M)
+        self._robot = robot = PybulletPanda(client, layout, scene.hand)
+        robot.hand.set_friction(self.finger_friction, self.torsional_friction_m)
+        robot.set_arm(self.park_q)
         robot.hold_arm(self.park_q)
-        robot.command_fingers(FINGER_MAX_M)
+        robot.hand.open_fully()
         self._object = build_object(client, scene.object, scene.T_world_obj)
         why = self._step_checked(int(round(self.settle_time_s / self.timestep_s)))
         if why:
@@ -280,7 +283,8 @@ class PybulletPandaBackend:
         return self._scene
 
     def hand_pose(self, joint_positions: Sequence[float]) -> Float:
-        """Forward kinematics of ``panda_hand`` for 7 arm joint angles; the state is restored."""
+        """Forward kinematics of the hand's root link (``panda_hand`` before a reset or without
+        a hand description) for 7 arm joint angles; the state is restored."""
         q = np.asarray(joint_positions, dtype=np.float64)
         if q.shape != (7,) or not np.all(np.isfinite(q)):
             raise InputError(f"hand_pose: expected 7 finite joint angles, got {q.tolist()}")
@@ -295,9 +299,15 @@ class PybulletPandaBackend:
         robot.restore_arm(saved)
         return T
 
+    def _jaw(self, what: str) -> PybulletPandaFingers:
+        hand = self.robot.hand
+        if not isinstance(hand, PybulletPandaFingers):
+            raise SimulationError(f"{what}: the mounted hand is not a parallel jaw")
+        return hand
+
     def finger_width_m(self) -> float:
         """Current opening between the pads (sum of both finger joints)."""
-        return self.robot.finger_width_m()
+        return self._jaw("finger_width_m").width_m()
 
     def set_gripper_width(self, width_m: float, settle_s: float = 0.5) -> float:
         """Command an opening between the pads, simulate ``settle_s``, return the measured one.
@@ -306,9 +316,10 @@ class PybulletPandaBackend:
         the URDF's 20 N finger effort; the arm holds its current configuration.
         """
         robot = self.robot
-        each = float(np.clip(width_m / 2.0, 0.0, FINGER_MAX_M))
+        jaw = self._jaw("set_gripper_width")
+        each = float(np.clip(width_m / 2.0, 0.0, jaw.max_each_m))
         robot.hold_arm(robot.arm_q())
-        robot.command_fingers(each)
+        jaw.command_fingers(each, force_n=FINGER_EFFORT_N)
         self._step(max(1, int(round(settle_s / self.timestep_s))))
         return self.finger_width_m()
 
@@ -330,7 +341,9 @@ class PybulletPandaBackend:
 
     def _step(self, n: int) -> None:
         client = self.pb
+        drive = self.robot.hand.drive_followers
         for _ in range(n):
+            drive()
             client.call("stepSimulation")
         self._t_s += n * self.timestep_s
 
@@ -437,7 +450,8 @@ class PybulletPandaBackend:
         robot = self.robot
         times: dict[str, float] = {}
         wp = hand_waypoints(grasp, gripper, protocol)
-        force = grip_force_n(self.grip_force_n, gripper)
+        hand = robot.hand
+        hand.set_force_limit(grip_force_n(self.grip_force_n, gripper))
         start_q = robot.arm_q()
 
         def fail(reason: str, stable: bool = False) -> ExecutionResult:
@@ -445,7 +459,7 @@ class PybulletPandaBackend:
 
         # Plan every joint path first (no simulated time), so an unreachable grasp is told
         # apart from one the controller fails to follow, and costs no simulation.
-        approach_each_m = approach_opening_m(grasp, gripper) / 2.0
+        approach_q = hand.preshape_q(grasp, gripper)
         planner = MotionPlanner(
             robot,
             self._object.body,
@@ -455,17 +469,18 @@ class PybulletPandaBackend:
             ik_damping=self.ik_damping,
             park_q=self.park_q,
             path_step_m=self.path_step_m,
-            approach_each_m=approach_each_m,
+            approach_q=approach_q,
+            clear_z_m=self._object_top_z_m() + hand_reach_m(grasp, gripper),
         )
         plan, why = planner.plan(wp, start_q)
         if plan is None:
             return fail(why)
-        # Transit: place the arm at the start with open fingers. Teleporting is exact and costs
-        # no simulated time; the start is the pre-grasp, or straight above it if the open hand
-        # would intersect the object there, so nothing is swept through it.
-        robot.set_arm(plan.q_start, fingers_m=approach_each_m)
+        # Transit: place the arm at the start with the hand in its pre-shape. Teleporting is
+        # exact and costs no simulated time; the start is the pre-grasp, or straight above it if
+        # the hand would intersect the object there, so nothing is swept through it.
+        robot.set_arm(plan.q_start, hand_q=approach_q)
         robot.hold_arm(plan.q_start)
-        robot.command_fingers(approach_each_m, force_n=force)
+        hand.command_preshape(grasp, gripper)
         dt_wp = self.path_step_m / protocol.approach_speed_m_s
         t, why = self._track(plan.descend, dt_wp, wp.pregrasp, "descent")
         times["pregrasp"] = t
@@ -483,16 +498,11 @@ class PybulletPandaBackend:
         if why:
             return fail(why)
 
-        n_close = max(1, int(round(protocol.close_time_s / self.timestep_s)))
-        robot.command_fingers(
-            0.0, force_n=force, max_speed_m_s=FINGER_MAX_M / (0.5 * protocol.close_time_s)
-        )
-        self._step(n_close)
-        times["close"] = n_close * self.timestep_s
+        times["close"] = self._close(protocol.close_time_s)
         why = self._diverged()
         if why:
             return fail(why)
-        contacts_world = robot.finger_contacts_world(self._object.body)
+        contacts_world, _ = hand.contacts_world(self._object.body)
         contacts_obj = transform_points(invert(self.object_pose()), contacts_world)
 
         t, why = self._track(
@@ -516,7 +526,7 @@ class PybulletPandaBackend:
         times["hold"] = n_hold * self.timestep_s
 
         raise_m = self._raise_m()
-        touching = len(robot.finger_contacts_world(self._object.body)) > 0
+        touching = any(hand.contacts_world(self._object.body)[1])
         stable, reason = stability_verdict(raise_m, touching, protocol)
         return ExecutionResult(
             stable,
@@ -526,6 +536,25 @@ class PybulletPandaBackend:
             finger_contacts_obj=contacts_obj,
             phase_times_s=times,
         )
+
+    def _close(self, close_time_s: float) -> float:
+        """Close the hand from its pre-shape: ``command_closing`` ramped over the driver's
+        ``close_ramp_fraction`` of the close time (none for the Franka Hand, whose finger motors'
+        speed limit ramps it), then held closed at the force limit. Returns the time taken."""
+        hand = self.robot.hand
+        n = max(1, int(round(close_time_s / self.timestep_s)))
+        n_ramp = int(hand.close_ramp_fraction * n)
+        for i in range(1, n_ramp + 1):
+            hand.command_closing(i / n_ramp, close_time_s)
+            self._step(1)
+        hand.command_closing(1.0, close_time_s)
+        self._step(n - n_ramp)
+        return n * self.timestep_s
+
+    def _object_top_z_m(self) -> float:
+        """Highest point of the object's collision hulls at its current pose (m)."""
+        hulls = np.vstack(self._require_scene().object.collision_hulls)
+        return float(transform_points(self.object_pose(), hulls)[:, 2].max())
 
     def _raise_m(self) -> float:
         """Rise of the object's centre of mass above its settled height."""

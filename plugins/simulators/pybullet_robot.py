@@ -1,9 +1,11 @@
-"""The Franka Panda in one PyBullet client: loading, joint indices, teleport, motors, fingers.
+"""The Franka Panda in one PyBullet client: loading, joint indices, teleport, motors, its hand.
 
-:class:`PybulletPanda` is the one place of the PyBullet backend that knows the Panda's joint
-and link names, its motor gains and efforts and, in its "hand" section, the two finger joints
-(PyBullet ignores the URDF's ``mimic`` tag, so both are commanded), their friction and their
-force. A hand mounted from a description replaces that section.
+:class:`PybulletPanda` is the one place of the PyBullet backend that knows the arm's joint
+and link names and its motor gains and efforts. Its hand is mounted from the scene's
+description (:func:`~taskgrasp_plugins.simulators.hand_mount.mounted_urdf`: panda.urdf with
+the hand's tree on ``panda_link8``) or is panda.urdf's own Franka Hand when the scene names
+none; ``hand`` is its driver (:mod:`~taskgrasp_plugins.simulators.pybullet_hand`), and the
+numpy chain and the IK target the hand's root link.
 """
 
 from __future__ import annotations
@@ -11,7 +13,9 @@ from __future__ import annotations
 import copy
 import functools
 import math
+import tempfile
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,13 +26,18 @@ from taskgrasp_core.geometry import (
     matrix_from_quat_xyzw,
     rotation_angle_rad,
 )
-from taskgrasp_core.types import SceneLayout
+from taskgrasp_core.types import GripperSpec, SceneLayout
 from taskgrasp_plugins.simulators.common import (
     ARM_JOINTS,
-    FINGER_JOINTS,
     HAND_LINK,
     HOME_Q,
     panda_urdf_path,
+)
+from taskgrasp_plugins.simulators.hand_mount import mounted_urdf
+from taskgrasp_plugins.simulators.pybullet_hand import (
+    PybulletHandServos,
+    PybulletPandaFingers,
+    make_hand_driver,
 )
 from taskgrasp_plugins.simulators.pybullet_kinematics import PandaChain
 from taskgrasp_plugins.simulators.pybullet_scene import PybulletClient
@@ -39,9 +48,6 @@ Float = NDArray[np.float64]
 ARM_EFFORT_NM: tuple[float, ...] = (87.0,) * 4 + (12.0,) * 3
 ARM_POSITION_GAIN = 0.3
 ARM_VELOCITY_GAIN = 1.0
-# The URDF's finger effort (N), used whenever no grip force is asked for (parking, width moves).
-FINGER_EFFORT_N = 20.0
-FINGER_SPEED_M_S = 0.2
 
 
 @functools.cache
@@ -51,22 +57,37 @@ def panda_chain() -> PandaChain:
 
 
 class PybulletPanda:
-    """The Panda loaded with a fixed base on the table top of ``layout``.
+    """The Panda loaded with a fixed base on the table top of ``layout``, with ``hand`` on its
+    flange (None: panda.urdf's own Franka Hand).
 
-    ``chain`` is the numpy kinematic chain with its ``T_world_base`` measured from PyBullet
-    after loading, so its forward kinematics match ``getLinkState`` to rounding.
+    ``chain`` is the numpy kinematic chain from the base to the hand's root link (``panda_hand``
+    without a description), with its ``T_world_base`` measured from PyBullet after loading, so
+    its forward kinematics match ``getLinkState`` to rounding. ``hand`` drives the hand's joints.
     """
 
-    def __init__(self, client: PybulletClient, layout: SceneLayout) -> None:
+    def __init__(
+        self, client: PybulletClient, layout: SceneLayout, hand: GripperSpec | None = None
+    ) -> None:
         self.client = client
-        self.body = int(
-            client.call(
-                "loadURDF",
-                str(panda_urdf_path()),
-                basePosition=(0.0, 0.0, layout.table_top_z_m),
-                useFixedBase=True,
+        base = (0.0, 0.0, layout.table_top_z_m)
+        if hand is None:
+            self.body = int(
+                client.call(
+                    "loadURDF", str(panda_urdf_path()), basePosition=base, useFixedBase=True
+                )
             )
-        )
+            tip = HAND_LINK
+            chain = panda_chain()
+        else:
+            # PyBullet loads URDF files only; the text names its meshes by absolute path.
+            with tempfile.TemporaryDirectory(prefix="taskgrasp_hand_") as tmp:
+                path = Path(tmp) / f"panda_{hand.name}.urdf"
+                path.write_text(mounted_urdf(panda_urdf_path(), hand))
+                self.body = int(
+                    client.call("loadURDF", str(path), basePosition=base, useFixedBase=True)
+                )
+                tip = hand.root_link
+                chain = PandaChain(path, ARM_JOINTS, tip)
         infos = [
             client.call("getJointInfo", self.body, j)
             for j in range(client.call("getNumJoints", self.body))
@@ -74,10 +95,19 @@ class PybulletPanda:
         joints = {i[1].decode(): i[0] for i in infos}
         links = {i[12].decode(): i[0] for i in infos}
         self.arm_idx: list[int] = [joints[n] for n in ARM_JOINTS]
-        self.finger_idx: list[int] = [joints[n] for n in FINGER_JOINTS]
-        self.hand_idx: int = links[HAND_LINK]
+        self.hand_idx: int = links[tip]
+        self.hand: PybulletPandaFingers | PybulletHandServos = make_hand_driver(
+            client, self.body, links, joints, hand
+        )
+        # Every movable joint besides the arm, in index order (the hand's, and any the URDF
+        # has beyond its description), with its URDF limits: PyBullet's IK takes all of them.
+        self.other_idx: list[int] = [
+            i[0] for i in infos if i[2] != client.p.JOINT_FIXED and i[0] not in self.arm_idx
+        ]
+        self.other_lower: list[float] = [float(infos[j][8]) for j in self.other_idx]
+        self.other_upper: list[float] = [float(infos[j][9]) for j in self.other_idx]
         # Place the numpy chain's base exactly where PyBullet put the URDF root, measured.
-        self.chain = copy.copy(panda_chain())  # own T_world_base, shared joint data
+        self.chain = copy.copy(chain)  # own T_world_base, shared joint data
         self.chain.T_world_base = np.eye(4)
         self.set_arm(HOME_Q)
         self.chain.T_world_base = self.hand_T() @ invert(self.chain.fk(HOME_Q))
@@ -85,12 +115,12 @@ class PybulletPanda:
 
     # -- arm ----------------------------------------------------------------------------------
 
-    def set_arm(self, q: Sequence[float], fingers_m: float | None = None) -> None:
-        """Teleport the arm (and optionally the fingers) to joint positions, at rest."""
+    def set_arm(self, q: Sequence[float], hand_q: Sequence[float] | Float | None = None) -> None:
+        """Teleport the arm (and optionally the hand, to posture ``hand_q``), at rest."""
         for j, v in zip(self.arm_idx, q, strict=True):
             self.client.call("resetJointState", self.body, j, float(v), 0.0)
-        if fingers_m is not None:
-            self.set_fingers([fingers_m] * len(self.finger_idx))
+        if hand_q is not None:
+            self.hand.teleport(hand_q)
 
     def hold_arm(self, q: Sequence[float]) -> None:
         """Position-control the arm toward ``q`` with the URDF's effort limits."""
@@ -136,8 +166,8 @@ class PybulletPanda:
         )
 
     def joints_finite(self) -> bool:
-        """Whether every arm and finger joint position and velocity is finite."""
-        states = self.client.call("getJointStates", self.body, self.arm_idx + self.finger_idx)
+        """Whether every arm and hand joint position and velocity is finite."""
+        states = self.client.call("getJointStates", self.body, self.arm_idx + self.other_idx)
         return all(math.isfinite(s[0]) and math.isfinite(s[1]) for s in states)
 
     def touching(self, other: int, distance_m: float = 0.0) -> bool:
@@ -148,52 +178,7 @@ class PybulletPanda:
         """Whether the last step left any robot-``other`` contact point."""
         return bool(self.client.call("getContactPoints", self.body, other))
 
-    # -- hand: the Panda's two fingers ----------------------------------------------------------
-
-    def set_finger_friction(self, lateral: float, spinning_m: float) -> None:
-        """Friction of the finger pads (Bullet multiplies it with the other body's)."""
-        for j in self.finger_idx:
-            self.client.call(
-                "changeDynamics", self.body, j, lateralFriction=lateral, spinningFriction=spinning_m
-            )
-
-    def finger_q(self) -> list[float]:
-        """Each finger joint's opening (m)."""
-        states = self.client.call("getJointStates", self.body, self.finger_idx)
-        return [float(s[0]) for s in states]
-
-    def set_fingers(self, each_m: Sequence[float]) -> None:
-        """Teleport the finger joints to ``each_m``, at rest."""
-        for j, v in zip(self.finger_idx, each_m, strict=True):
-            self.client.call("resetJointState", self.body, j, float(v), 0.0)
-
-    def command_fingers(
-        self,
-        each_m: float,
-        force_n: float = FINGER_EFFORT_N,
-        max_speed_m_s: float = FINGER_SPEED_M_S,
-    ) -> None:
-        """Drive both finger joints (PyBullet ignores the URDF mimic) to ``each_m``."""
-        for j in self.finger_idx:
-            self.client.call(
-                "setJointMotorControl2",
-                self.body,
-                j,
-                self.client.p.POSITION_CONTROL,
-                targetPosition=float(each_m),
-                force=float(force_n),
-                maxVelocity=float(max_speed_m_s),
-            )
-
-    def finger_width_m(self) -> float:
-        """Current opening between the pads (sum of both finger joints)."""
-        return float(sum(self.finger_q()))
-
-    def finger_contacts_world(self, other: int) -> Float:
-        """Contact points (world, m) between the finger links and body ``other``: (N, 3)."""
-        pts = [
-            c[6]
-            for j in self.finger_idx
-            for c in self.client.call("getContactPoints", self.body, other, linkIndexA=j)
-        ]
-        return np.asarray(pts, dtype=np.float64).reshape(-1, 3)
+    def other_q(self) -> list[float]:
+        """Positions of the movable joints besides the arm (``other_idx``)."""
+        states = self.client.call("getJointStates", self.body, self.other_idx)
+        return [float(st[0]) for st in states]
