@@ -464,7 +464,7 @@ class PybulletPandaBackend:
         robot = self.robot
         total = sum(
             float(c[9])
-            for j in robot.finger_idx
+            for j in robot.other_idx  # the hand's moving links: the fingers
             for c in self.pb.call("getContactPoints", robot.body, self._static, linkIndexA=j)
         )
         return total > self.support_stop_force_n
