@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,6 +44,7 @@ from taskgrasp_core.types import (
     SceneSpec,
     SceneState,
 )
+from taskgrasp_core.validation import Range, checked
 from taskgrasp_plugins.simulators.common import (
     ARM_JOINTS,
     ARM_LOWER,
@@ -105,6 +106,11 @@ def _rotvec(R: Float) -> Float:
     return np.asarray(Rotation.from_matrix(R).as_rotvec(), dtype=np.float64)
 
 
+# Arm joint position gains (N m/rad) and damping (N m s/rad), link 1 to 7.
+ARM_KP = (4500.0, 4500.0, 3500.0, 3500.0, 2000.0, 2000.0, 2000.0)
+ARM_KV = (450.0, 450.0, 350.0, 350.0, 200.0, 200.0, 200.0)
+
+
 class MujocoPandaBackend:
     """The :class:`~taskgrasp_core.protocols.SimulatorBackend` on MuJoCo.
 
@@ -114,46 +120,63 @@ class MujocoPandaBackend:
 
     name = "mujoco"
 
+    @checked("sim")
     def __init__(
         self,
         *,
-        timestep_s: float = 0.002,
+        timestep_s: Annotated[float, Range(0.0, 0.05, low_open=True)] = 0.002,
         integrator: str = "implicitfast",
-        solver_iterations: int = 50,
-        ls_iterations: int = 20,
+        solver_iterations: Annotated[int, Range(1, 10000)] = 50,
+        ls_iterations: Annotated[int, Range(1, 10000)] = 20,
         cone: str = "elliptic",
-        impratio: float = 1.0,
-        noslip_iterations: int = 10,
-        finger_friction: float = 1.0,
-        torsional_friction_m: float = 0.005,
-        rolling_friction_m: float = 0.0001,
-        finger_condim: int = 4,
-        object_condim: int = 4,
-        table_friction: float = 0.8,
-        arm_kp: Sequence[float] = (4500.0, 4500.0, 3500.0, 3500.0, 2000.0, 2000.0, 2000.0),
-        arm_kv: Sequence[float] = (450.0, 450.0, 350.0, 350.0, 200.0, 200.0, 200.0),
-        finger_kp_n_m: float = 5000.0,
-        finger_kv_n_s_m: float = 100.0,
-        grip_force_n: float | None = None,
-        pad_timeconst_s: float = 0.004,
-        pad_solimp: Sequence[float] = (0.95, 0.99, 0.001),
-        settle_time_s: float = 1.0,
-        park_q: Sequence[float] = PARK_Q,
-        max_reach_m: float = 0.85,
-        max_penetration_m: float = 0.005,
-        ik_tolerance_m: float = 0.005,
-        ik_tolerance_deg: float = 3.0,
-        ik_restarts: int = 8,
-        ik_damping: float = 0.05,
-        path_step_m: float = 0.003,
-        transit_speed_rad_s: float = 1.0,
-        transit_clearance_m: float = 0.08,
-        settle_tolerance_rad: float = 0.01,
+        impratio: Annotated[float, Range(0.0, 100.0, low_open=True)] = 1.0,
+        noslip_iterations: Annotated[int, Range(0, 1000)] = 10,
+        finger_friction: Annotated[float, Range(0.0, 10.0)] = 1.0,
+        torsional_friction_m: Annotated[float, Range(0.0, 1.0)] = 0.005,
+        rolling_friction_m: Annotated[float, Range(0.0, 1.0)] = 0.0001,
+        finger_condim: Annotated[int, Range(1, 6)] = 4,
+        object_condim: Annotated[int, Range(1, 6)] = 4,
+        table_friction: Annotated[float, Range(0.0, 10.0)] = 0.8,
+        arm_kp: Annotated[Sequence[float], Range(0.0, 1e6, low_open=True)] = (
+            4500.0,
+            4500.0,
+            3500.0,
+            3500.0,
+            2000.0,
+            2000.0,
+            2000.0,
+        ),
+        arm_kv: Annotated[Sequence[float], Range(0.0, 1e5)] = (
+            450.0,
+            450.0,
+            350.0,
+            350.0,
+            200.0,
+            200.0,
+            200.0,
+        ),
+        finger_kp_n_m: Annotated[float, Range(0.0, 1e6, low_open=True)] = 5000.0,
+        finger_kv_n_s_m: Annotated[float, Range(0.0, 1e5)] = 100.0,
+        grip_force_n: Annotated[float, Range(0.0, 500.0, low_open=True)] | None = None,
+        pad_timeconst_s: Annotated[float, Range(0.0, 1.0, low_open=True)] = 0.004,
+        pad_solimp: Annotated[Sequence[float], Range(0.0, 1.0)] = (0.95, 0.99, 0.001),
+        settle_time_s: Annotated[float, Range(0.0, 60.0)] = 1.0,
+        park_q: Annotated[Sequence[float], Range(-3.2, 3.9)] = PARK_Q,
+        max_reach_m: Annotated[float, Range(0.0, 1.5, low_open=True)] = 0.85,
+        max_penetration_m: Annotated[float, Range(0.0, 0.1)] = 0.005,
+        ik_tolerance_m: Annotated[float, Range(0.0, 0.1, low_open=True)] = 0.005,
+        ik_tolerance_deg: Annotated[float, Range(0.0, 45.0, low_open=True)] = 3.0,
+        ik_restarts: Annotated[int, Range(0, 1000)] = 8,
+        ik_damping: Annotated[float, Range(0.0, 10.0, low_open=True)] = 0.05,
+        path_step_m: Annotated[float, Range(0.0, 0.1, low_open=True)] = 0.003,
+        transit_speed_rad_s: Annotated[float, Range(0.0, 10.0, low_open=True)] = 1.0,
+        transit_clearance_m: Annotated[float, Range(0.0, 1.0)] = 0.08,
+        settle_tolerance_rad: Annotated[float, Range(0.0, 1.0, low_open=True)] = 0.01,
         require_both_fingers: bool = False,
-        render_max_width_px: int = 1280,
-        render_max_height_px: int = 720,
-        znear_m: float = 0.01,
-        zfar_m: float = 5.0,
+        render_max_width_px: Annotated[int, Range(16, 4096)] = 1280,
+        render_max_height_px: Annotated[int, Range(16, 4096)] = 720,
+        znear_m: Annotated[float, Range(0.0, 1.0, low_open=True)] = 0.01,
+        zfar_m: Annotated[float, Range(0.0, 100.0, low_open=True)] = 5.0,
         depth_noise: Mapping[str, Any] | None = None,
     ) -> None:
         if integrator not in INTEGRATORS:

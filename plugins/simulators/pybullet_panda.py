@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,6 +47,7 @@ from taskgrasp_core.types import (
     SceneSpec,
     SceneState,
 )
+from taskgrasp_core.validation import Range, checked
 from taskgrasp_plugins.simulators.execution import (
     CHECK_EVERY_S,
     check_common_settings,
@@ -121,29 +122,30 @@ class PybulletPandaBackend:
 
     name = "pybullet"
 
+    @checked("sim")
     def __init__(
         self,
         *,
-        timestep_s: float = 1.0 / 240.0,
-        solver_iterations: int = 150,
-        finger_friction: float = 1.0,
-        torsional_friction_m: float = 0.005,
-        table_friction: float = 1.0,
-        grip_force_n: float | None = None,
-        settle_time_s: float = 1.0,
-        path_step_m: float = 0.005,
-        ik_tolerance_m: float = 0.005,
-        ik_tolerance_deg: float = 3.0,
-        ik_restarts: int = 8,
-        ik_damping: float = 0.05,
-        settle_tolerance_rad: float = 0.001,
-        settle_timeout_s: float = 1.0,
-        znear_m: float = 0.05,
-        zfar_m: float = 3.0,
+        timestep_s: Annotated[float, Range(0.0, 0.05, low_open=True)] = 1.0 / 240.0,
+        solver_iterations: Annotated[int, Range(1, 10000)] = 150,
+        finger_friction: Annotated[float, Range(0.0, 10.0)] = 1.0,
+        torsional_friction_m: Annotated[float, Range(0.0, 1.0)] = 0.005,
+        table_friction: Annotated[float, Range(0.0, 10.0)] = 1.0,
+        grip_force_n: Annotated[float, Range(0.0, 500.0, low_open=True)] | None = None,
+        settle_time_s: Annotated[float, Range(0.0, 60.0)] = 1.0,
+        path_step_m: Annotated[float, Range(0.0, 0.1, low_open=True)] = 0.005,
+        ik_tolerance_m: Annotated[float, Range(0.0, 0.1, low_open=True)] = 0.005,
+        ik_tolerance_deg: Annotated[float, Range(0.0, 45.0, low_open=True)] = 3.0,
+        ik_restarts: Annotated[int, Range(0, 1000)] = 8,
+        ik_damping: Annotated[float, Range(0.0, 10.0, low_open=True)] = 0.05,
+        settle_tolerance_rad: Annotated[float, Range(0.0, 1.0, low_open=True)] = 0.001,
+        settle_timeout_s: Annotated[float, Range(0.0, 60.0)] = 1.0,
+        znear_m: Annotated[float, Range(0.0, 1.0, low_open=True)] = 0.05,
+        zfar_m: Annotated[float, Range(0.0, 100.0, low_open=True)] = 3.0,
         depth_noise: Mapping[str, Any] | None = None,
-        park_q: Sequence[float] = PARK_Q,
-        max_reach_m: float = MAX_REACH_M,
-        max_penetration_m: float = MAX_PENETRATION_M,
+        park_q: Annotated[Sequence[float], Range(-3.2, 3.9)] = PARK_Q,
+        max_reach_m: Annotated[float, Range(0.0, 1.5, low_open=True)] = MAX_REACH_M,
+        max_penetration_m: Annotated[float, Range(0.0, 0.1)] = MAX_PENETRATION_M,
     ) -> None:
         common = check_common_settings(
             timestep_s=timestep_s,

@@ -31,10 +31,7 @@ CONF = Path(str(resources.files("taskgrasp_conf")))
 
 # Keys whose numbers have no range to probe, each with the reason. Type and NaN are still
 # probed for them.
-NO_RANGE = {
-    "sim.": "the simulator backends (plugins/simulators, restructured under another item) "
-    "declare their own ranges; the registry checks their types and finiteness",
-}
+NO_RANGE: dict[str, str] = {}
 # Keys that accept any value of their type, with the reason.
 ANY_VALUE: dict[str, str] = {}
 
