@@ -16,7 +16,7 @@ ik_restarts: 8                      # IK starts for the pre-grasp (PyBullet's an
 ik_damping: 0.05                    # initial damping of the limit-aware damped least squares, m
 settle_tolerance_rad: 0.001         # arm settled at a path's end: every joint this close to its target
 settle_timeout_s: 1.0               # longest wait for that before the reached pose is checked
-support_stop_force_n: 5.0  # the approach halts where the fingertips press the support this hard (0: never)
+support_stop_force_n: 0.0  # off: the BarrettHand brushes the tray on its approach (docs); 5.0 stops the Panda there
 znear_m: 0.05                       # camera clipping planes
 zfar_m: 3.0
 depth_noise:                        # taskgrasp_core.sensor.DepthNoiseModel fields

@@ -143,7 +143,7 @@ class PybulletPandaBackend:
         ik_damping: Annotated[float, Range(0.0, 10.0, low_open=True)] = 0.05,
         settle_tolerance_rad: Annotated[float, Range(0.0, 1.0, low_open=True)] = 0.001,
         settle_timeout_s: Annotated[float, Range(0.0, 60.0)] = 1.0,
-        support_stop_force_n: Annotated[float, Range(0.0, 1000.0)] = 5.0,
+        support_stop_force_n: Annotated[float, Range(0.0, 1000.0)] = 0.0,
         znear_m: Annotated[float, Range(0.0, 1.0, low_open=True)] = 0.05,
         zfar_m: Annotated[float, Range(0.0, 100.0, low_open=True)] = 3.0,
         depth_noise: Mapping[str, Any] | None = None,
