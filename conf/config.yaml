@@ -1,15 +1,19 @@
 # The default trial: a screwdriver on the tray, handed over, seen by 4 cameras, fused with the
-# Open3D TSDF, oracle keypoints, the task model of the class and task (P1 + P2 + P3).
+# paper's probabilistic SDF, oracle keypoints, the task model of the class and task
+# (P1 + P2 + P3), executed in the simulator that rendered it.
 # `gripper` and `sim` are not in this list on purpose: the console script adds
 # +gripper=panda and +sim=mujoco when the command line chooses none (see docs/config.md).
 defaults:
   - taskgrasp_schema
-  - fusion: tsdf
+  - executor: simulator
+  - fusion: psdf
   - keypoints: oracle
   - constraints: task_model
   - sampling: seeds
   - object: screwdriver
   - task: handover
+  # After executor and keypoints: source=capture overrides both (conf/source/capture.yaml).
+  - source: simulator
   - _self_
 
 seed: 0

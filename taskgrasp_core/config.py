@@ -20,6 +20,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from taskgrasp_core.cameras import CameraRig
 from taskgrasp_core.errors import ConfigError
+from taskgrasp_core.realism import RealismSettings
 from taskgrasp_core.types import ExecutionProtocol, SceneLayout
 
 # Provider groups the console script fills in when the user chose none (see DESIGN.md: they
@@ -66,6 +67,46 @@ def schema_of(cls: type, name: str) -> type:
 CamerasConf = schema_of(CameraRig, "CamerasConf")
 ExecutionConf = schema_of(ExecutionProtocol, "ExecutionConf")
 LayoutConf = schema_of(SceneLayout, "LayoutConf")
+RealismConf = schema_of(RealismSettings, "RealismConf")
+
+# Where the views come from, and who executes the grasp (docs/capture.md).
+SOURCES = ("simulator", "capture")
+EXECUTORS = ("simulator", "none")
+MASK_MODES = ("auto", "capture", "segment")
+
+
+@dataclass
+class SegmentationConf:
+    """Object masks for a capture without them: support-plane RANSAC plus DBSCAN clustering
+    of what lies above it (taskgrasp_core.segmentation.SegmentationSettings)."""
+
+    plane_distance_m: float = 0.004
+    min_height_m: float = 0.006
+    max_height_m: float = 0.4
+    crop_radius_m: float = 0.0
+    voxel_m: float = 0.003
+    cluster_eps_m: float = 0.01
+    cluster_min_points: int = 10
+    pixel_tolerance_m: float = 0.006
+
+
+@dataclass
+class SourceConf:
+    """The observation source: ``simulator`` (the ``sim`` backend renders the rig's views) or
+    ``capture`` (a recorded folder at ``path``; masks from the capture or segmented)."""
+
+    name: str = "simulator"
+    path: Optional[str] = None  # noqa: UP045 - OmegaConf reads typing.Optional
+    masks: str = "auto"
+    segmentation: SegmentationConf = field(default_factory=SegmentationConf)
+
+
+@dataclass
+class ExecutorConf:
+    """Who executes the planned grasp: ``simulator`` (the ``sim`` backend, in the scene it
+    rendered) or ``none`` (plan only: grasp.json is the output)."""
+
+    name: str = "simulator"
 
 
 @dataclass
@@ -122,11 +163,17 @@ class ConstraintsConf:
 
 @dataclass
 class OutputConf:
-    """What a trial writes besides result.json."""
+    """What a trial writes besides result.json.
+
+    ``capture`` writes the trial's views as a recorded capture (docs/capture.md) into
+    ``capture/`` of the run directory; ``plan`` writes grasp.json and grasp_on_cloud.png.
+    """
 
     cloud_ply: bool = True
     scene_png: bool = True
     views_png: bool = False
+    capture: bool = False
+    plan: bool = True
 
 
 @dataclass
@@ -141,6 +188,9 @@ class RootConf:
     execution: Any = field(default_factory=ExecutionConf)
     layout: Any = field(default_factory=LayoutConf)
     output: OutputConf = field(default_factory=OutputConf)
+    source: SourceConf = field(default_factory=SourceConf)
+    executor: ExecutorConf = field(default_factory=ExecutorConf)
+    realism: Any = field(default_factory=RealismConf)
     sim: Any = None
     gripper: Any = None
     fusion: Any = None
@@ -200,6 +250,49 @@ class ObjectChoice:
 
 
 @dataclass(frozen=True)
+class SourceChoice:
+    """The observation source, unpacked: ``name`` in :data:`SOURCES`; for a capture its
+    folder, the mask mode (:data:`MASK_MODES`) and the segmentation settings."""
+
+    name: str = "simulator"
+    path: str | None = None
+    masks: str = "auto"
+    segmentation: Mapping[str, Any] = field(default_factory=dict)
+
+
+def unpack_source(cfg: DictConfig) -> tuple[SourceChoice, str]:
+    """``source`` and ``executor`` as typed values, refusing combinations that cannot run."""
+    node = cfg.get("source")
+    data = _plain(node, "source")
+    if node is not None:
+        _check_keys(node, SourceConf, "source")
+    name = str(data.get("name", "simulator"))
+    if name not in SOURCES:
+        raise ConfigError(f"source.name: expected one of {list(SOURCES)}, got {name!r}")
+    masks = str(data.get("masks", "auto"))
+    if masks not in MASK_MODES:
+        raise ConfigError(f"source.masks: expected one of {list(MASK_MODES)}, got {masks!r}")
+    path = data.get("path")
+    if name == "capture" and not path:
+        raise ConfigError(
+            "source.path: source=capture needs the capture folder, e.g. "
+            "source.path=/data/capture_01 (docs/capture.md)"
+        )
+    seg = dict(data.get("segmentation") or {})
+    _check_keys(OmegaConf.create(seg), SegmentationConf, "source.segmentation")
+    ex_node = cfg.get("executor")
+    executor = str(_plain(ex_node, "executor").get("name", "simulator")) if ex_node else "simulator"
+    if executor not in EXECUTORS:
+        raise ConfigError(f"executor.name: expected one of {list(EXECUTORS)}, got {executor!r}")
+    if name == "capture" and executor == "simulator":
+        raise ConfigError(
+            "executor.name: 'simulator' executes in the scene the simulator rendered, and "
+            "source=capture has none; use executor=none (the grasp is written to grasp.json)"
+        )
+    return SourceChoice(name, None if path is None else str(path), masks, seg), executor
+
+
+@dataclass(frozen=True)
 class TrialSettings:
     """Everything a trial needs, as typed values; built from a config by :func:`unpack`."""
 
@@ -223,6 +316,9 @@ class TrialSettings:
     layout: SceneLayout
     output: OutputConf
     config: Mapping[str, Any]
+    source: SourceChoice = field(default_factory=lambda: SourceChoice())
+    executor: str = "simulator"
+    realism: RealismSettings = field(default_factory=RealismSettings)
 
 
 def _plain(node: Any, key: str) -> dict[str, Any]:
@@ -352,6 +448,7 @@ def unpack(cfg: DictConfig) -> TrialSettings:
             "constraints.seeds: 'task' draws seeds from a task model, but "
             "constraints.task_model is null; set one or use seeds=uniform"
         )
+    source, executor = unpack_source(cfg)
     model = cfg.constraints.get("model")
     if model is not None and task_model is None:
         raise ConfigError(
@@ -379,4 +476,7 @@ def unpack(cfg: DictConfig) -> TrialSettings:
         layout=_build(SceneLayout, cfg.layout, "layout"),
         output=OutputConf(**_plain(cfg.output, "output")),
         config=_plain(cfg, "config"),
+        source=source,
+        executor=executor,
+        realism=_build(RealismSettings, cfg.get("realism"), "realism"),
     )

@@ -29,3 +29,8 @@ class SimulationError(TaskGraspError):
 
 class UnreachableError(SimulationError):
     """A pose is outside the robot's workspace or inside an obstacle."""
+
+
+class CaptureError(InputError):
+    """A recorded capture folder has a missing or malformed file or field (the message names
+    both); like a config error, it is the user's to fix (the console exits with code 2)."""

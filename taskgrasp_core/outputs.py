@@ -20,7 +20,7 @@ from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.records import TrialRecord
 from taskgrasp_core.types import CameraSpec, Grasp, Keypoints3D, ScoredGrasp
 
-RESULT_SCHEMA_VERSION = 2
+RESULT_SCHEMA_VERSION = 3
 
 
 def _list(a: Any) -> Any:
@@ -85,6 +85,12 @@ def _grasp(g: Grasp | None) -> dict[str, Any] | None:
     }
 
 
+def _observed_class(record: TrialRecord) -> str:
+    """The class the observation source gave (a capture's), else the configured object."""
+    obs = record.observation
+    return obs.schema.class_name if obs is not None else record.settings.object.name
+
+
 def result_dict(record: TrialRecord) -> dict[str, Any]:
     """The content of result.json (see docs/results.md for every key)."""
     s = record.settings
@@ -97,13 +103,15 @@ def result_dict(record: TrialRecord) -> dict[str, Any]:
         "error": record.error,
         "error_stage": record.error_stage,
         "object": {
-            "class": obj.class_name if obj else s.object.name,
+            "class": obj.class_name if obj else _observed_class(record),
             "instance": obj.instance if obj else s.object.instance,
             "scale": record.scale,
             "T_world_obj_initial": _list(record.T_world_obj_initial),
             "T_world_obj_rest": None if record.scene is None else _list(record.scene.T_world_obj),
         },
         "task": s.task,
+        "source": s.source.name,
+        "executor": s.executor,
         "sim": s.sim.name,
         "gripper": s.gripper.name,
         "fusion": s.fusion.name,
@@ -140,6 +148,11 @@ def result_dict(record: TrialRecord) -> dict[str, Any]:
         "keypoints_missing": None if record.keypoints is None else dict(record.keypoints.missing),
         "keypoints_truth": _skeleton(record.keypoints_truth),
         "cloud_points": 0 if record.cloud is None else len(record.cloud),
+        "masks_from": None if record.observation is None else record.observation.masks_from,
+        "depth_faults": None
+        if record.observation is None
+        else {k: dict(v) for k, v in record.observation.depth_faults.items()},
+        "realism": dict(record.realism),
         "timings_s": {k: round(v, 4) for k, v in record.timings_s.items()},
         "config": s.config,
     }

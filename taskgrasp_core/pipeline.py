@@ -1,4 +1,8 @@
-"""One trial, stage by stage: scene, views, fusion, keypoints, grasp generation, execution.
+"""One trial, stage by stage: observation, fusion, keypoints, grasp generation, execution.
+
+Where the views come from (``source``: the simulator renders them, or a recorded capture is
+loaded) and who executes the grasp (``executor``: the simulator, or none) are separate
+choices; planning reads only the :class:`~taskgrasp_core.types.Observation`.
 
 The pipeline knows no plugin by name: every stage is a provider built from the registry with
 the settings of its config group. A failure in any stage ends the trial with ``status="error"``
@@ -7,6 +11,7 @@ and the stage and reason recorded, and the observers still write what was produc
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -21,7 +26,7 @@ import numpy as np
 import pluggy
 
 from taskgrasp_core.config import TrialSettings
-from taskgrasp_core.errors import ConfigError, InputError, TaskGraspError
+from taskgrasp_core.errors import CaptureError, ConfigError, InputError, TaskGraspError
 from taskgrasp_core.geometry import invert, make_pose, rot_z, transform_points
 from taskgrasp_core.plugins import Registry, factory_parameters
 from taskgrasp_core.protocols import (
@@ -33,6 +38,7 @@ from taskgrasp_core.protocols import (
     SimulatorBackend,
     TaskModel,
 )
+from taskgrasp_core.realism import apply_realism, realism_rng
 from taskgrasp_core.records import KEYPOINTS_FROM_DETECTOR, KEYPOINTS_FROM_TRUTH, TrialRecord
 from taskgrasp_core.scoring import (
     Criterion,
@@ -45,6 +51,7 @@ from taskgrasp_core.types import (
     Keypoints3D,
     ObjectModel,
     Observation,
+    RGBDView,
     SceneSpec,
     SurfaceCloud,
     TaskScores,
@@ -62,7 +69,8 @@ def _stage(record: TrialRecord, name: str) -> Iterator[None]:
         record.status = "error"
         record.error_stage = name
         record.error = f"{type(exc).__name__}: {exc}"
-        record.config_error = isinstance(exc, ConfigError)
+        # A bad config value or capture folder is the user's to fix (exit code 2).
+        record.config_error = isinstance(exc, ConfigError | CaptureError)
         if not isinstance(exc, TaskGraspError):
             log.debug("stage %s failed:\n%s", name, traceback.format_exc())
         raise
@@ -326,7 +334,92 @@ def observe_in_simulation(
             support_z_m=record.scene.support_z_m,
             keypoints_truth=sim.keypoints_world(),
             source=f"sim:{settings.sim.name}",
+            masks_from="simulator",
+            T_world_base=np.eye(4),  # the arm's base (panda_link0) is the world origin
         )
+    return record.observation
+
+
+def observe_capture(
+    record: TrialRecord, settings: TrialSettings, registry: Registry
+) -> Observation:
+    """Load the recorded capture at ``source.path`` and make its masks (docs/capture.md).
+
+    The capture is the observation source: it has no simulator, no mesh and (unless a
+    simulated trial wrote it) no ground truth. Masks come from the capture when every frame has
+    one (``source.masks: auto``), or from :func:`taskgrasp_core.segmentation.segment_views`.
+    """
+    from taskgrasp_core.capture import load_capture
+    from taskgrasp_core.segmentation import SegmentationSettings, segment_views
+
+    src = settings.source
+    assert src.path is not None  # unpack_source refuses a capture without a path
+    with _stage(record, "capture"):
+        cap = load_capture(src.path)
+        factory = registry.factory("objects", cap.object_class, "object_class")
+        schema = factory().keypoint_schema
+        names = [v.camera.name for v in cap.views]
+        given = [n for n, m in zip(names, cap.has_masks, strict=True) if m]
+        missing = [n for n, m in zip(names, cap.has_masks, strict=True) if not m]
+        segment = src.masks == "segment" or (src.masks == "auto" and not given)
+        if not segment and missing:
+            raise CaptureError(
+                f"{cap.path / 'capture.json'}: frames {missing} have no mask (field mask) while "
+                f"frames {given} have one; give every frame a mask, or set source.masks=segment"
+            )
+        if not segment:
+            empty = [v.camera.name for v in cap.views if not v.mask.any()]
+            if empty:
+                raise CaptureError(
+                    f"{cap.path}: the masks of frames {empty} are empty (no object pixel); fix "
+                    "those mask PNGs, drop the frames, or set source.masks=segment"
+                )
+    views = cap.views
+    if segment:
+        with _stage(record, "segmentation"):
+            seg = segment_views(
+                views, cap.support_z_m, SegmentationSettings(**dict(src.segmentation))
+            )
+            views = tuple(
+                RGBDView(v.camera, v.rgb, v.depth_m, m, v.depth_var_m2)
+                for v, m in zip(views, seg.masks, strict=True)
+            )
+    record.observation = Observation(
+        views=views,
+        schema=schema,
+        support_z_m=cap.support_z_m,
+        keypoints_truth=cap.keypoints_truth,
+        T_world_base=cap.T_world_base,
+        source=f"capture:{cap.path}",
+        masks_from="segmentation" if segment else "capture",
+        depth_faults={k: f.as_dict() for k, f in cap.depth_faults.items()},
+    )
+    return record.observation
+
+
+def check_object_pixels(observation: Observation) -> None:
+    """Fail, naming the frames, when no view has an object pixel with depth."""
+    counts = {
+        v.camera.name: int(np.count_nonzero(v.mask & (v.depth_m > 0))) for v in observation.views
+    }
+    if not counts or not any(counts.values()):
+        raise InputError(
+            f"observation: the object is outside every view: frames {sorted(counts)} have no "
+            "masked pixel with depth (empty masks, or the object is not in the cameras' view)"
+        )
+
+
+def with_realism(
+    record: TrialRecord, settings: TrialSettings, observation: Observation
+) -> Observation:
+    """The observation with the realism knobs applied to its views (no-op when all are off)."""
+    r = settings.realism
+    if not r.active:
+        return observation
+    with _stage(record, "realism"):
+        views = apply_realism(observation.views, r, realism_rng(settings.seed))
+        record.realism = {k: v for k, v in dataclasses.asdict(r).items() if v}
+        record.observation = dataclasses.replace(observation, views=views)
     return record.observation
 
 
@@ -338,24 +431,36 @@ def _run_stages(
     opened: list[SimulatorBackend],
 ) -> None:
     rng = np.random.default_rng(settings.seed)
+    from_sim = settings.source.name == "simulator"
+    sim: SimulatorBackend | None = None
     with _stage(record, "plugins"):
-        sim: SimulatorBackend = registry.create(
-            "simulators", settings.sim.name, settings.sim.settings, "sim"
-        )
-        opened.append(sim)
+        if from_sim or settings.executor == "simulator":
+            sim = registry.create("simulators", settings.sim.name, settings.sim.settings, "sim")
+            opened.append(sim)
         planner = build_planner(settings, registry)
+        record.gripper_spec = planner.gripper.spec
         record.criterion_symbols = {
             name: str(getattr(crit, "paper_symbol", name))
             for name, crit in planner.criteria.items()
         }
-    observation = observe_in_simulation(record, settings, registry, sim, rng)
+    if from_sim:
+        assert sim is not None
+        observation = observe_in_simulation(record, settings, registry, sim, rng)
+    else:
+        observation = observe_capture(record, settings, registry)
+    observation = with_realism(record, settings, observation)
+    with _stage(record, "fusion"):
+        check_object_pixels(observation)
     plan(record, planner, observation, settings.task, rng)
-    if settings.output.scene_png:
+    if settings.output.scene_png and sim is not None:
         with _stage(record, "picture"):
             record.overview_camera = settings.rig.overview(settings.layout)
             record.overview_before = sim.render([record.overview_camera])[0].rgb
     if record.best is None:
         record.status = "no_grasp"
+        return
+    if settings.executor == "none" or sim is None:
+        record.status = "planned"  # grasp.json holds what a robot program needs
         return
     with _stage(record, "execution"):
         record.execution = sim.execute(record.best.grasp, planner.gripper.spec, settings.protocol)

@@ -16,6 +16,7 @@ from taskgrasp_core.config import TrialSettings
 from taskgrasp_core.types import (
     CameraSpec,
     ExecutionResult,
+    GripperSpec,
     Keypoints3D,
     ObjectModel,
     Observation,
@@ -41,7 +42,7 @@ class TrialRecord:
     """
 
     settings: TrialSettings
-    status: str = "running"  # "ok" | "no_grasp" | "error"
+    status: str = "running"  # "ok" | "planned" (no executor) | "no_grasp" | "error"
     error: str | None = None
     error_stage: str | None = None
     config_error: bool = False  # the failure was a bad config value (the user's to fix)
@@ -67,6 +68,8 @@ class TrialRecord:
     overview_before: np.ndarray | None = None
     overview_after: np.ndarray | None = None
     timings_s: dict[str, float] = field(default_factory=dict)
+    gripper_spec: GripperSpec | None = None  # the planning gripper's geometry (grasp.json)
+    realism: dict[str, Any] = field(default_factory=dict)  # what the realism knobs changed
 
     @property
     def views(self) -> tuple[RGBDView, ...]:

@@ -423,7 +423,11 @@ class Observation:
         support_z_m: height of the plane the object rests on (world z, metres).
         keypoints_truth: ground-truth skeleton, or None when the source has none.
         T_world_base: 4x4 pose of the robot base, when the source knows it.
-        source: name of the observation source (``"sim:mujoco"``, ``"capture"``).
+        source: name of the observation source (``"sim:mujoco"``, ``"capture:<folder>"``).
+        masks_from: where the masks came from: ``"simulator"``, ``"capture"`` or
+            ``"segmentation"`` (taskgrasp_core.segmentation).
+        depth_faults: frame name -> count of raw depth values that were NaN, inf, negative or
+            zero (no return), all ignored by fusion (empty when the source reports none).
     """
 
     views: tuple[RGBDView, ...]
@@ -432,6 +436,8 @@ class Observation:
     keypoints_truth: Keypoints3D | None = None
     T_world_base: Float | None = None
     source: str = ""
+    masks_from: str = ""
+    depth_faults: Mapping[str, Mapping[str, int]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "views", tuple(self.views))

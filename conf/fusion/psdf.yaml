@@ -8,3 +8,4 @@ sample_spacing_m: 0.003
 k_variation: 16
 block_count: 1000
 sampling_std_voxels: 0.25
+max_grid_mb: 256.0

@@ -47,15 +47,17 @@ def voxel_resample(
     if len(points) == 0:
         return points, normals, variance
     keys = np.floor(points / voxel_m).astype(np.int64)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    # One int64 key per voxel, ordered as the (x, y, z) keys are lexicographically, so the
+    # output order is np.unique(keys, axis=0)'s at a fraction of its cost.
+    keys -= keys.min(axis=0)
+    span = keys.max(axis=0) + 1
+    flat_keys = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+    _, inverse, counts = np.unique(flat_keys, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
     m = len(counts)
-    p = np.zeros((m, 3))
-    nrm = np.zeros((m, 3))
-    var = np.zeros(m)
-    np.add.at(p, inverse, points)
-    np.add.at(nrm, inverse, normals)
-    np.add.at(var, inverse, variance)
+    p = np.stack([np.bincount(inverse, points[:, i], m) for i in range(3)], axis=1)
+    nrm = np.stack([np.bincount(inverse, normals[:, i], m) for i in range(3)], axis=1)
+    var = np.bincount(inverse, variance, m).astype(np.float64)
     p /= counts[:, None]
     var /= counts
     lens = np.linalg.norm(nrm, axis=1, keepdims=True)
@@ -93,6 +95,22 @@ def orient_toward_cameras(
     out[away] *= -1.0
     lens = np.linalg.norm(out, axis=1, keepdims=True)
     return out / np.maximum(lens, 1e-12)
+
+
+# Bytes of one 16^3 block of the shared layout: tsdf, weight and 3 colour channels, float32.
+BLOCK_BYTES = 16**3 * (1 + 1 + 3) * 4
+
+
+def check_grid_memory(n_blocks: int, max_grid_mb: float, what: str) -> None:
+    """Refuse a grid of ``n_blocks`` blocks that would exceed ``max_grid_mb`` (``what`` names
+    the view or setting that asked for them)."""
+    need_mb = n_blocks * BLOCK_BYTES / 2**20
+    if need_mb > max_grid_mb:
+        raise InputError(
+            f"fusion: {what} needs {n_blocks} voxel blocks = {need_mb:.0f} MB, above "
+            f"fusion.max_grid_mb={max_grid_mb:g} MB ({BLOCK_BYTES // 1024} KB per block of 16^3 "
+            "voxels); mask the object, crop with fusion.depth_max_m, or raise the bound"
+        )
 
 
 def voxel_block_grid(voxel_size_m: float, block_count: int) -> Any:

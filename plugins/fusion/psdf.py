@@ -10,7 +10,8 @@ eq. 4.
 Implementation ("revising Open3D", as the paper did): an Open3D tensor ``VoxelBlockGrid`` holds
 the state, so block allocation, hashing and marching-cubes-style extraction (positions, SDF
 gradient normals, interpolated attributes) are Open3D's; only the per-voxel update is ours, in
-float64 numpy. The attributes are
+float32 torch operating in place on the grid's attribute buffers (Open3D's tensors share their
+memory with numpy and torch on the CPU). The attributes are
 
 - ``tsdf``: the mean d divided by the truncation distance (in [-1, 1], since every d_sens is
   clipped to the band and eq. 1 is a convex combination);
@@ -28,6 +29,7 @@ while the block grid stores only the band, as the paper describes.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -39,6 +41,8 @@ from taskgrasp_core.geometry import invert
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import RGBDView, SurfaceCloud
 from taskgrasp_plugins.fusion.cloud_ops import (
+    BLOCK_BYTES,
+    check_grid_memory,
     make_cloud,
     orient_toward_cameras,
     voxel_block_grid,
@@ -50,6 +54,16 @@ Float = NDArray[np.float64]
 
 _MM2_PER_M2 = 1e6
 _MIN_VARIANCE_M2 = 1e-12  # keeps eq. 1 defined for ideal depth with a zero sampling term
+_BLOCK = 16  # voxels per block edge (cloud_ops.voxel_block_grid)
+_VOXELS_PER_BLOCK = _BLOCK**3
+_STRIDE = 4  # pixel stride of Open3D's compute_unique_block_coordinates
+
+
+@functools.cache
+def _local_grid() -> NDArray[np.float32]:
+    """(4096, 3) voxel offsets (x, y, z) inside a block, in Open3D's order (x fastest)."""
+    i = np.arange(_VOXELS_PER_BLOCK)
+    return np.stack([i % _BLOCK, (i // _BLOCK) % _BLOCK, i // _BLOCK**2], axis=1).astype(np.float32)
 
 
 def gaussian_update(
@@ -107,6 +121,8 @@ class PsdfFusion:
             (nearest-pixel lookup, linear interpolation at extraction), added in quadrature to
             the pixel's sigma^2_sens. It keeps sigma^2 > 0 for ideal depth and stops a few
             near-perfect pixels from making a voxel look exact (0: sensor variance only).
+        max_grid_mb: the voxel grid may hold at most this many MB of blocks; a view that would
+            need more is refused with the numbers (an unmasked view of a whole table would).
     """
 
     def __init__(
@@ -120,6 +136,7 @@ class PsdfFusion:
         k_variation: int = 16,
         block_count: int = 1000,
         sampling_std_voxels: float = 0.25,
+        max_grid_mb: float = 256.0,
     ) -> None:
         positive = {
             "voxel_size_m": voxel_size_m,
@@ -127,6 +144,7 @@ class PsdfFusion:
             "depth_max_m": depth_max_m,
             "sample_spacing_m": sample_spacing_m,
             "block_count": block_count,
+            "max_grid_mb": max_grid_mb,
         }
         for key, value in positive.items():
             if value <= 0:
@@ -147,6 +165,13 @@ class PsdfFusion:
         self.k_variation = k_variation
         self.block_count = block_count
         self.sampling_std_voxels = sampling_std_voxels
+        self.max_grid_mb = max_grid_mb
+        if block_count * BLOCK_BYTES / 2**20 > max_grid_mb:
+            raise ConfigError(
+                f"fusion.block_count: {block_count} blocks = "
+                f"{block_count * BLOCK_BYTES / 2**20:.0f} MB exceed fusion.max_grid_mb="
+                f"{max_grid_mb:g}"
+            )
 
     @property
     def trunc_m(self) -> float:
@@ -209,18 +234,39 @@ class PsdfFusion:
         return vbg
 
     def _integrate_view(self, vbg, view: RGBDView) -> bool:
-        """Eq. 1 for every voxel in the band of one view; False if the view has no pixels."""
+        """Eq. 1 for every voxel in the band of one view; False if the view has no pixels.
+
+        Open3D allocates the blocks and lists their voxels; the update runs in float32 torch
+        on the grid's own attribute buffers (zero-copy), so no voxel is copied per view.
+        """
         import open3d as o3d
         import open3d.core as o3c
+        import torch
 
-        keep = view.mask & (view.depth_m > 0) & (view.depth_m <= self.depth_max_m)
-        if not np.any(keep):
+        # Work on the mask's bounding box only: the crop's camera is the view's with the
+        # principal point shifted, so every voxel sees the pixels it would in the full image.
+        rows = np.flatnonzero(view.mask.any(axis=1))
+        if len(rows) == 0:
             return False
-        depth = np.where(keep, view.depth_m, 0.0)
-        K = view.camera.intrinsics.K
+        cols = np.flatnonzero(view.mask.any(axis=0))
+        # Open3D's block allocation samples every 4th pixel of the image it is given; a crop
+        # aligned to that grid, 4-pixel multiples on every side, allocates the same blocks.
+        h_img, w_img = view.depth_m.shape
+        r0, c0 = rows[0] // _STRIDE * _STRIDE, cols[0] // _STRIDE * _STRIDE
+        r1 = min(h_img, r0 + -(-(rows[-1] + 1 - r0) // _STRIDE) * _STRIDE)
+        c1 = min(w_img, c0 + -(-(cols[-1] + 1 - c0) // _STRIDE) * _STRIDE)
+        depth = np.where(view.mask[r0:r1, c0:c1], view.depth_m[r0:r1, c0:c1], 0.0)
+        depth = depth.astype(np.float32)
+        depth[depth > self.depth_max_m] = 0.0
+        if not depth.any():
+            return False
+        var_img = view.depth_var_m2[r0:r1, c0:c1]
+        K = view.camera.intrinsics.K.copy()
+        K[0, 2] -= c0
+        K[1, 2] -= r0
         T_cam_world = invert(view.camera.T_world_cam)
         blocks = vbg.compute_unique_block_coordinates(
-            o3d.t.geometry.Image(o3c.Tensor(depth.astype(np.float32))),
+            o3d.t.geometry.Image(o3c.Tensor(depth)),
             o3c.Tensor(K, o3c.float64),
             o3c.Tensor(T_cam_world, o3c.float64),
             1.0,
@@ -228,58 +274,69 @@ class PsdfFusion:
             self.trunc_voxel_multiplier,
         )
         hashmap = vbg.hashmap()
+        check_grid_memory(
+            hashmap.size() + len(blocks), self.max_grid_mb, f"view {view.camera.name!r}"
+        )
         new_buf, is_new = hashmap.activate(blocks)
-        if bool(is_new.numpy().any()):
+        fresh_blocks = new_buf.numpy()[is_new.numpy()]
+        if len(fresh_blocks):
             # Fresh blocks may reuse memory; mark their voxels as never observed.
-            vbg.attribute("weight")[new_buf[is_new]] = 0.0
-        buf, _ = hashmap.find(blocks)
-        coords_t, flat_t = vbg.voxel_coordinates_and_flattened_indices(buf)
-        coords = coords_t.numpy().astype(np.float64)
-        flat = flat_t.numpy()
+            vbg.attribute("weight").numpy()[fresh_blocks] = 0.0
+        buf = hashmap.find(blocks)[0].numpy().astype(np.int64)
+        keys = hashmap.key_tensor().numpy()[buf].astype(np.float32)
+        # The grid's attribute buffers, shared with Open3D (fetched after activate, which may
+        # have grown them).
+        tsdf_attr = torch.from_numpy(vbg.attribute("tsdf").numpy()).view(-1)
+        weight_attr = torch.from_numpy(vbg.attribute("weight").numpy()).view(-1)
+        color_attr = torch.from_numpy(vbg.attribute("color").numpy()).view(-1, 3)
 
-        # Projective signed distance of each voxel along its camera ray.
-        p_cam = coords @ T_cam_world[:3, :3].T + T_cam_world[:3, 3]
-        z = p_cam[:, 2]
-        front = z > 1e-9
-        zs = np.where(front, z, 1.0)
-        u = np.rint(K[0, 0] * p_cam[:, 0] / zs + K[0, 2]).astype(np.int64)
-        v = np.rint(K[1, 1] * p_cam[:, 1] / zs + K[1, 2]).astype(np.int64)
+        # Camera coordinates of every voxel of the blocks, separably: voxel (x, y, z) of block
+        # key k sits at (16 k + (x, y, z)) * voxel (Open3D's layout: flat index
+        # block * 4096 + 256 z + 16 y + x), so p_cam = R p_block + t + R p_local.
+        R = T_cam_world[:3, :3].astype(np.float32)
+        t = T_cam_world[:3, 3].astype(np.float32)
+        block_cam = torch.from_numpy(keys * (_BLOCK * self.voxel_size_m) @ R.T + t)  # (B, 3)
+        local_cam = torch.from_numpy(_local_grid() * self.voxel_size_m @ R.T)  # (4096, 3)
+        x = (block_cam[:, 0:1] + local_cam[None, :, 0]).view(-1)
+        y = (block_cam[:, 1:2] + local_cam[None, :, 1]).view(-1)
+        z = (block_cam[:, 2:3] + local_cam[None, :, 2]).view(-1)
         h, w = depth.shape
+        front = z > 1e-6
+        zs = torch.where(front, z, 1.0)
+        u = torch.round(x * float(K[0, 0]) / zs + float(K[0, 2])).to(torch.int64)
+        v = torch.round(y * float(K[1, 1]) / zs + float(K[1, 2])).to(torch.int64)
         inside = front & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-        sel = np.flatnonzero(inside)
-        d_pix = depth[v[sel], u[sel]]
-        d_sens = d_pix - z[sel]
+        pix = torch.where(inside, v * w + u, 0)
+        d_pix = torch.from_numpy(depth).view(-1)[pix]
+        d_sens = d_pix - z
         trunc = self.trunc_m
-        ok = (d_pix > 0) & (d_sens >= -trunc)
-        sel = sel[ok]
+        ok = inside & (d_pix > 0) & (d_sens >= -trunc)
+        sel = torch.nonzero(ok).squeeze(1)
         if len(sel) == 0:
             return True
-        d_sens = np.minimum(d_sens[ok], trunc)
+        pix = pix[sel]
+        d_sens = torch.clamp(d_sens[sel], max=trunc)
         sampling_var = (self.sampling_std_voxels * self.voxel_size_m) ** 2
-        var_sens = view.depth_var_m2[v[sel], u[sel]] + sampling_var
-        var_sens = np.maximum(var_sens, _MIN_VARIANCE_M2)
+        # Gather the few pixels read from the float64 image (no full-image conversion).
+        pix_np = pix.numpy()
+        var_pix = var_img[pix_np // w, pix_np % w].astype(np.float32)
+        var_sens = torch.clamp(torch.from_numpy(var_pix) + sampling_var, min=_MIN_VARIANCE_M2)
 
-        idx = o3c.Tensor(flat[sel])
-        tsdf_attr = vbg.attribute("tsdf").reshape((-1, 1))
-        weight_attr = vbg.attribute("weight").reshape((-1, 1))
-        color_attr = vbg.attribute("color").reshape((-1, 3))
-        n_prev = weight_attr[idx].numpy()[:, 0].astype(np.float64)
-        d_prev = tsdf_attr[idx].numpy()[:, 0].astype(np.float64) * trunc
-        color_prev = color_attr[idx].numpy().astype(np.float64)
-        var_prev = color_prev[:, 0] / _MM2_PER_M2
-        fresh = n_prev <= 0
-        d_new, var_new = gaussian_update(
-            np.where(fresh, 0.0, d_prev), np.where(fresh, 1.0, var_prev), d_sens, var_sens
+        # Flat attribute index of each selected voxel: block * 4096 + local index.
+        f = torch.from_numpy(buf)[sel // _VOXELS_PER_BLOCK] * _VOXELS_PER_BLOCK + (
+            sel % _VOXELS_PER_BLOCK
         )
-        d_new = np.where(fresh, d_sens, d_new)
-        var_new = np.where(fresh, var_sens, var_new)
-
-        color_new = np.zeros((len(sel), 3), np.float32)
-        color_new[:, 0] = var_new * _MM2_PER_M2
-        color_new[:, 1] = 1.0
-        tsdf_attr[idx] = o3c.Tensor(np.clip(d_new / trunc, -1.0, 1.0).astype(np.float32)[:, None])
-        weight_attr[idx] = o3c.Tensor((n_prev + 1.0).astype(np.float32)[:, None])
-        color_attr[idx] = o3c.Tensor(color_new)
+        n_prev = weight_attr[f]
+        fresh = n_prev <= 0
+        d_prev = torch.where(fresh, 0.0, tsdf_attr[f] * trunc)
+        var_prev = torch.where(fresh, 1.0, color_attr[f, 0] / _MM2_PER_M2)
+        d_new, var_new = gaussian_update(d_prev, var_prev, d_sens, var_sens)  # eq. 1
+        d_new = torch.where(fresh, d_sens, d_new)
+        var_new = torch.where(fresh, var_sens, var_new)
+        tsdf_attr[f] = torch.clamp(d_new / trunc, -1.0, 1.0)
+        weight_attr[f] = n_prev + 1.0
+        color_attr[f, 0] = var_new * _MM2_PER_M2
+        color_attr[f, 1] = 1.0
         return True
 
 

@@ -15,6 +15,8 @@ from taskgrasp_core.geometry import invert
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import RGBDView, SurfaceCloud
 from taskgrasp_plugins.fusion.cloud_ops import (
+    BLOCK_BYTES,
+    check_grid_memory,
     make_cloud,
     orient_toward_cameras,
     voxel_block_grid,
@@ -35,6 +37,8 @@ class TsdfFusion:
         max_depth_std_m: pixels whose sensor-model standard deviation exceeds this are not
             integrated. Plain TSDF weighting cannot discount them, and at grazing incidence
             eq. 9 gives centimetres of error (0: keep every pixel).
+        max_grid_mb: the voxel grid may hold at most this many MB of blocks; a view that would
+            need more is refused with the numbers.
     """
 
     def __init__(
@@ -48,6 +52,7 @@ class TsdfFusion:
         k_variation: int = 16,
         block_count: int = 1000,
         max_depth_std_m: float = 0.0,
+        max_grid_mb: float = 256.0,
     ) -> None:
         for key, value in (("voxel_size_m", voxel_size_m), ("sample_spacing_m", sample_spacing_m)):
             if value <= 0:
@@ -60,6 +65,13 @@ class TsdfFusion:
         self.k_variation = k_variation
         self.block_count = block_count
         self.max_depth_std_m = max_depth_std_m
+        grid_mb = block_count * BLOCK_BYTES / 2**20
+        if max_grid_mb <= 0 or grid_mb > max_grid_mb:
+            raise ConfigError(
+                f"fusion.max_grid_mb: {max_grid_mb:g} MB must be positive and hold "
+                f"fusion.block_count={block_count} blocks ({grid_mb:.0f} MB)"
+            )
+        self.max_grid_mb = max_grid_mb
 
     def fuse(self, views: Sequence[RGBDView]) -> SurfaceCloud:
         """Fuse the object pixels (``mask``) of ``views`` into a world-frame cloud."""
@@ -83,6 +95,9 @@ class TsdfFusion:
             T_cam_world = o3c.Tensor(invert(view.camera.T_world_cam), o3c.float64)
             blocks = vbg.compute_unique_block_coordinates(
                 depth_img, K, T_cam_world, 1.0, self.depth_max_m, self.trunc_voxel_multiplier
+            )
+            check_grid_memory(
+                vbg.hashmap().size() + len(blocks), self.max_grid_mb, f"view {view.camera.name!r}"
             )
             vbg.integrate(
                 blocks,

@@ -1,0 +1,2 @@
+# The simulator (the `sim` group's backend) builds the scene and renders the rig's views.
+name: simulator

@@ -1,0 +1,211 @@
+"""Object masks for views that have none: remove the support plane, cluster what is above it.
+
+Dependency-light (Open3D and SciPy only; the paper's Detectron2 can be a plugin later). The
+method, for the views of one rig that all look at one object on a plane:
+
+1. back-project every pixel with depth into the world and thin the points on a voxel grid
+   (``voxel_m``);
+2. fit the support plane with Open3D's RANSAC (``segment_plane``, inliers within
+   ``plane_distance_m``) to the points within 2 cm of the plane height the capture states, so a
+   table below or a wall beside does not win; the fitted plane must be within 10 degrees of
+   horizontal;
+3. keep the points between ``min_height_m`` and ``max_height_m`` above the fitted plane (and,
+   when ``crop_radius_m`` > 0, within that horizontal distance of the rig's focus point, the
+   least-squares intersection of the optical axes);
+4. cluster them with DBSCAN (Open3D ``cluster_dbscan``: ``cluster_eps_m``,
+   ``cluster_min_points``) and take the cluster that comes closest to the focus point (the
+   object the cameras were aimed at; tray walls and clutter lie farther out);
+5. project back: a pixel is on the object when its back-projected point lies within
+   ``pixel_tolerance_m`` of a point of that cluster and more than ``plane_distance_m`` above
+   the plane.
+
+The object's lowest ``plane_distance_m`` is lost with the plane; a grasp cannot reach there.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from taskgrasp_core.errors import ConfigError, InputError
+from taskgrasp_core.types import RGBDView
+
+Float = NDArray[np.float64]
+Bool = NDArray[np.bool_]
+
+_SUPPORT_BAND_M = 0.02
+_MAX_TILT_DEG = 10.0
+
+
+@dataclass(frozen=True)
+class SegmentationSettings:
+    """Settings of :func:`segment_views` (module docstring, steps 1-5)."""
+
+    plane_distance_m: float = 0.004
+    min_height_m: float = 0.006
+    max_height_m: float = 0.4
+    crop_radius_m: float = 0.0
+    voxel_m: float = 0.003
+    cluster_eps_m: float = 0.01
+    cluster_min_points: int = 10
+    pixel_tolerance_m: float = 0.006
+
+    def __post_init__(self) -> None:
+        for key in (
+            "plane_distance_m",
+            "min_height_m",
+            "max_height_m",
+            "voxel_m",
+            "cluster_eps_m",
+            "pixel_tolerance_m",
+        ):
+            if not getattr(self, key) > 0:
+                raise ConfigError(
+                    f"source.segmentation.{key}: must be positive, got {getattr(self, key)}"
+                )
+        if self.crop_radius_m < 0:
+            raise ConfigError(
+                f"source.segmentation.crop_radius_m: must be >= 0, got {self.crop_radius_m}"
+            )
+        if self.cluster_min_points < 1:
+            raise ConfigError(
+                "source.segmentation.cluster_min_points: must be >= 1, got "
+                f"{self.cluster_min_points}"
+            )
+        if self.max_height_m <= self.min_height_m:
+            raise ConfigError(
+                f"source.segmentation.max_height_m: {self.max_height_m} must exceed "
+                f"min_height_m {self.min_height_m}"
+            )
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """What :func:`segment_views` found.
+
+    Attributes:
+        masks: one (H, W) bool mask per view.
+        plane: (4,) float64 ``a, b, c, d`` of the fitted support plane ``a x + b y + c z + d =
+            0`` (unit normal, pointing up).
+        plane_z_m: the fitted plane's height at the focus point.
+        focus_world: (3,) float64 the rig's focus point.
+        n_clusters: clusters DBSCAN found above the plane.
+        object_points_world: (M, 3) float64 the chosen cluster's (thinned) points.
+    """
+
+    masks: tuple[Bool, ...]
+    plane: Float
+    plane_z_m: float
+    focus_world: Float
+    n_clusters: int
+    object_points_world: Float
+
+
+def back_project(view: RGBDView) -> tuple[Float, NDArray[np.int64]]:
+    """World points of the pixels with depth and their flat pixel indices."""
+    intr = view.camera.intrinsics
+    d = view.depth_m
+    flat = np.flatnonzero(d.reshape(-1) > 0)
+    v, u = np.divmod(flat, intr.width_px)
+    z = d.reshape(-1)[flat]
+    p_cam = np.stack(
+        [(u - intr.cx_px) / intr.fx_px * z, (v - intr.cy_px) / intr.fy_px * z, z], axis=1
+    )
+    T = view.camera.T_world_cam
+    return p_cam @ T[:3, :3].T + T[:3, 3], flat
+
+
+def focus_point(views: Sequence[RGBDView]) -> Float:
+    """Least-squares intersection of the cameras' optical axes (the point they look at)."""
+    A = np.zeros((3, 3))
+    b = np.zeros(3)
+    for v in views:
+        T = v.camera.T_world_cam
+        o, a = T[:3, 3], T[:3, 2]
+        P = np.eye(3) - np.outer(a, a)
+        A += P
+        b += P @ o
+    if len(views) < 2 or abs(np.linalg.det(A)) < 1e-9:
+        # One camera (or parallel axes): the point 0.5 m along the first camera's axis.
+        T = views[0].camera.T_world_cam
+        return T[:3, 3] + 0.5 * T[:3, 2]
+    return np.linalg.solve(A, b)
+
+
+def segment_views(
+    views: Sequence[RGBDView], support_z_m: float, settings: SegmentationSettings
+) -> Segmentation:
+    """Masks of the object the rig looks at (module docstring). Raises InputError naming the
+    frames when nothing stands on the support plane in any view."""
+    import open3d as o3d
+    from scipy.spatial import cKDTree
+
+    s = settings
+    names = [v.camera.name for v in views]
+    pts_per_view = [back_project(v) for v in views]
+    all_pts = np.concatenate([p for p, _ in pts_per_view]) if views else np.zeros((0, 3))
+    if len(all_pts) == 0:
+        raise InputError(f"segmentation: no pixel with depth in frames {names}")
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(all_pts))
+    pcd = pcd.voxel_down_sample(s.voxel_m)
+    thin = np.asarray(pcd.points)
+    band = np.abs(thin[:, 2] - support_z_m) < _SUPPORT_BAND_M
+    if band.sum() < 3:
+        raise InputError(
+            f"segmentation: no points within {_SUPPORT_BAND_M} m of the support plane "
+            f"z = {support_z_m} m in frames {names}; is support_plane.z_m right?"
+        )
+    o3d.utility.random.seed(0)  # RANSAC's sampling: the same masks on every run
+    plane_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(thin[band]))
+    model, _ = plane_pcd.segment_plane(s.plane_distance_m, 3, 1000)
+    plane = np.asarray(model, dtype=np.float64)
+    plane /= np.linalg.norm(plane[:3])
+    if plane[2] < 0:
+        plane = -plane
+    tilt = np.degrees(np.arccos(np.clip(plane[2], -1.0, 1.0)))
+    if tilt > _MAX_TILT_DEG:
+        raise InputError(
+            f"segmentation: the support plane fitted near z = {support_z_m} m is tilted "
+            f"{tilt:.1f} degrees from horizontal (at most {_MAX_TILT_DEG}); the capture's "
+            "world z must be normal to the support plane"
+        )
+    focus = focus_point(views)
+    height = thin @ plane[:3] + plane[3]
+    keep = (height > s.min_height_m) & (height < s.max_height_m)
+    if s.crop_radius_m > 0:
+        keep &= np.linalg.norm(thin[:, :2] - focus[:2], axis=1) < s.crop_radius_m
+    above = thin[keep]
+    plane_z = float(-(plane[3] + plane[0] * focus[0] + plane[1] * focus[1]) / plane[2])
+    if len(above) < s.cluster_min_points:
+        raise InputError(
+            f"segmentation: nothing stands on the support plane (z = {plane_z:.4f} m) in "
+            f"frames {names}: {len(above)} points between {s.min_height_m} and "
+            f"{s.max_height_m} m above it; the object is outside every view"
+        )
+    labels = np.asarray(
+        o3d.geometry.PointCloud(o3d.utility.Vector3dVector(above)).cluster_dbscan(
+            s.cluster_eps_m, s.cluster_min_points
+        )
+    )
+    n_clusters = int(labels.max()) + 1 if len(labels) else 0
+    if n_clusters == 0:
+        raise InputError(
+            f"segmentation: no cluster of {s.cluster_min_points}+ points above the support "
+            f"plane in frames {names} (source.segmentation.cluster_eps_m={s.cluster_eps_m})"
+        )
+    dist = np.linalg.norm(above - focus, axis=1)
+    best = min(range(n_clusters), key=lambda k: float(dist[labels == k].min()))
+    obj = above[labels == best]
+    tree = cKDTree(obj)
+    masks = []
+    for view, (pts, flat) in zip(views, pts_per_view, strict=True):
+        mask = np.zeros(view.depth_m.size, bool)
+        if len(pts):
+            d, _ = tree.query(pts, distance_upper_bound=s.pixel_tolerance_m)
+            h = pts @ plane[:3] + plane[3]
+            mask[flat[np.isfinite(d) & (h > s.plane_distance_m)]] = True
+        masks.append(mask.reshape(view.depth_m.shape))
+    return Segmentation(tuple(masks), plane, plane_z, focus, n_clusters, obj)
