@@ -12,15 +12,16 @@ frames. Each repeat times, interleaved so machine load hits all alike:
 
 All at voxel 2 mm, truncation 6 voxels, depth_max 2 m, the same masks and the same initial
 block count. The ratio printed is the median of pSDF over the median of each peer (the target:
-psdf / open3d_tsdf <= 1.0). Peak memory is each method's process peak (``ru_maxrss``) and its
-rise over the process after imports and loading, measured in a fresh subprocess per method.
+psdf / open3d_tsdf <= 1.0). Memory is measured in a fresh subprocess per method: after the
+imports and the loading, the kernel's peak-RSS counter is reset (``/proc/self/clear_refs``),
+and the table gives the process's peak during one fusion (VmHWM) and its rise over the RSS
+before it.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import resource
 import statistics
 import subprocess
 import sys
@@ -103,10 +104,13 @@ def methods() -> dict[str, Any]:
     }
 
 
-def rss_mb() -> float:
-    """Current resident set size of this process, MB (Linux)."""
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+def status_mb(key: str) -> float:
+    """A memory figure of this process from /proc/self/status (VmRSS, VmHWM), MB (Linux)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(key + ":"):
+                return int(line.split()[1]) / 1024
+    raise RuntimeError(f"no {key} in /proc/self/status")
 
 
 def memory_child(folder: str, name: str) -> None:
@@ -118,10 +122,12 @@ def memory_child(folder: str, name: str) -> None:
     import torch  # noqa: F401
 
     fn = methods()[name]
-    before = rss_mb()
+    # Reset the peak (VmHWM) to the current RSS, so the peak is the fusion's own.
+    with open("/proc/self/clear_refs", "w") as f:
+        f.write("5")
+    before = status_mb("VmRSS")
     fn(views)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps({"before_mb": before, "peak_mb": peak}))
+    print(json.dumps({"before_mb": before, "peak_mb": status_mb("VmHWM")}))
 
 
 def main(argv: list[str]) -> int:

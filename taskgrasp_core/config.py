@@ -88,6 +88,7 @@ class SegmentationConf:
     cluster_eps_m: float = 0.01
     cluster_min_points: int = 10
     pixel_tolerance_m: float = 0.006
+    support_band_m: float = 0.005
 
 
 @dataclass

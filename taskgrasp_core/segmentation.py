@@ -3,19 +3,20 @@
 Dependency-light (Open3D and SciPy only; the paper's Detectron2 can be a plugin later). The
 method, for the views of one rig that all look at one object on a plane:
 
-1. back-project every pixel with depth into the world and thin the points on a voxel grid
-   (``voxel_m``);
+1. back-project every second pixel (rows and columns) with depth into the world and thin the
+   points on a voxel grid (``voxel_m``);
 2. fit the support plane with Open3D's RANSAC (``segment_plane``, inliers within
-   ``plane_distance_m``) to the points within 2 cm of the plane height the capture states, so a
-   table below or a wall beside does not win; the fitted plane must be within 10 degrees of
-   horizontal;
+   ``plane_distance_m``) to the points within ``support_band_m`` of the plane height the capture
+   states, so a table below (the tray floor is 1 cm above the table) or a wall beside does not
+   win; the fitted plane must be within 10 degrees of horizontal;
 3. keep the points between ``min_height_m`` and ``max_height_m`` above the fitted plane (and,
    when ``crop_radius_m`` > 0, within that horizontal distance of the rig's focus point, the
    least-squares intersection of the optical axes);
 4. cluster them with DBSCAN (Open3D ``cluster_dbscan``: ``cluster_eps_m``,
    ``cluster_min_points``) and take the cluster that comes closest to the focus point (the
    object the cameras were aimed at; tray walls and clutter lie farther out);
-5. project back: a pixel is on the object when its back-projected point lies within
+5. project back: a pixel (every pixel in the image rectangle of the cluster's bounding box) is
+   on the object when its back-projected point lies within
    ``pixel_tolerance_m`` of a point of that cluster and more than ``plane_distance_m`` above
    the plane.
 
@@ -36,7 +37,6 @@ from taskgrasp_core.types import RGBDView
 Float = NDArray[np.float64]
 Bool = NDArray[np.bool_]
 
-_SUPPORT_BAND_M = 0.02
 _MAX_TILT_DEG = 10.0
 
 
@@ -52,6 +52,7 @@ class SegmentationSettings:
     cluster_eps_m: float = 0.01
     cluster_min_points: int = 10
     pixel_tolerance_m: float = 0.006
+    support_band_m: float = 0.005
 
     def __post_init__(self) -> None:
         for key in (
@@ -61,6 +62,7 @@ class SegmentationSettings:
             "voxel_m",
             "cluster_eps_m",
             "pixel_tolerance_m",
+            "support_band_m",
         ):
             if not getattr(self, key) > 0:
                 raise ConfigError(
@@ -104,18 +106,44 @@ class Segmentation:
     object_points_world: Float
 
 
-def back_project(view: RGBDView) -> tuple[Float, NDArray[np.int64]]:
-    """World points of the pixels with depth and their flat pixel indices."""
+def back_project(
+    view: RGBDView, stride: int = 1, roi: tuple[int, int, int, int] | None = None
+) -> tuple[Float, NDArray[np.int64]]:
+    """World points of the pixels with depth and their flat pixel indices (into the full
+    image), every ``stride``-th pixel of the region ``roi = (row0, row1, col0, col1)``."""
     intr = view.camera.intrinsics
-    d = view.depth_m
-    flat = np.flatnonzero(d.reshape(-1) > 0)
-    v, u = np.divmod(flat, intr.width_px)
-    z = d.reshape(-1)[flat]
+    r0, r1, c0, c1 = roi if roi is not None else (0, intr.height_px, 0, intr.width_px)
+    rows = np.arange(r0, r1, stride)
+    cols = np.arange(c0, c1, stride)
+    d = view.depth_m[np.ix_(rows, cols)]
+    vi, ui = np.nonzero(d > 0)
+    z = d[vi, ui]
+    v, u = rows[vi].astype(np.float64), cols[ui].astype(np.float64)
     p_cam = np.stack(
         [(u - intr.cx_px) / intr.fx_px * z, (v - intr.cy_px) / intr.fy_px * z, z], axis=1
     )
     T = view.camera.T_world_cam
-    return p_cam @ T[:3, :3].T + T[:3, 3], flat
+    flat = rows[vi] * intr.width_px + cols[ui]
+    return p_cam @ T[:3, :3].T + T[:3, 3], flat.astype(np.int64)
+
+
+def _roi(view: RGBDView, lo: Float, hi: Float) -> tuple[int, int, int, int] | None:
+    """The pixel rectangle that the world box [lo, hi] projects into (None if behind)."""
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
+    T = np.linalg.inv(view.camera.T_world_cam)
+    p = corners @ T[:3, :3].T + T[:3, 3]
+    if np.any(p[:, 2] <= 1e-6):
+        return None
+    intr = view.camera.intrinsics
+    u = intr.fx_px * p[:, 0] / p[:, 2] + intr.cx_px
+    v = intr.fy_px * p[:, 1] / p[:, 2] + intr.cy_px
+    c0, c1 = int(max(0, np.floor(u.min()))), int(min(intr.width_px, np.ceil(u.max()) + 1))
+    r0, r1 = int(max(0, np.floor(v.min()))), int(min(intr.height_px, np.ceil(v.max()) + 1))
+    if c0 >= c1 or r0 >= r1:
+        return (0, 0, 0, 0)
+    return r0, r1, c0, c1
 
 
 def focus_point(views: Sequence[RGBDView]) -> Float:
@@ -145,17 +173,19 @@ def segment_views(
 
     s = settings
     names = [v.camera.name for v in views]
-    pts_per_view = [back_project(v) for v in views]
+    # Plane and clusters from every 2nd pixel (a quarter of the points, finer than voxel_m at
+    # the rig's distance); the masks from every pixel near the chosen cluster.
+    pts_per_view = [back_project(v, stride=2) for v in views]
     all_pts = np.concatenate([p for p, _ in pts_per_view]) if views else np.zeros((0, 3))
     if len(all_pts) == 0:
         raise InputError(f"segmentation: no pixel with depth in frames {names}")
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(all_pts))
     pcd = pcd.voxel_down_sample(s.voxel_m)
     thin = np.asarray(pcd.points)
-    band = np.abs(thin[:, 2] - support_z_m) < _SUPPORT_BAND_M
+    band = np.abs(thin[:, 2] - support_z_m) < s.support_band_m
     if band.sum() < 3:
         raise InputError(
-            f"segmentation: no points within {_SUPPORT_BAND_M} m of the support plane "
+            f"segmentation: no points within {s.support_band_m} m of the support plane "
             f"z = {support_z_m} m in frames {names}; is support_plane.z_m right?"
         )
     o3d.utility.random.seed(0)  # RANSAC's sampling: the same masks on every run
@@ -200,12 +230,17 @@ def segment_views(
     best = min(range(n_clusters), key=lambda k: float(dist[labels == k].min()))
     obj = above[labels == best]
     tree = cKDTree(obj)
+    lo = obj.min(axis=0) - s.pixel_tolerance_m
+    hi = obj.max(axis=0) + s.pixel_tolerance_m
     masks = []
-    for view, (pts, flat) in zip(views, pts_per_view, strict=True):
+    for view in views:
         mask = np.zeros(view.depth_m.size, bool)
-        if len(pts):
-            d, _ = tree.query(pts, distance_upper_bound=s.pixel_tolerance_m)
-            h = pts @ plane[:3] + plane[3]
-            mask[flat[np.isfinite(d) & (h > s.plane_distance_m)]] = True
+        pts, flat = back_project(view, roi=_roi(view, lo, hi))
+        # Only pixels above the plane and inside the cluster's box can be within tolerance.
+        h = pts @ plane[:3] + plane[3]
+        near = np.flatnonzero((h > s.plane_distance_m) & np.all((pts > lo) & (pts < hi), axis=1))
+        if len(near):
+            d, _ = tree.query(pts[near], distance_upper_bound=s.pixel_tolerance_m)
+            mask[flat[near[np.isfinite(d)]]] = True
         masks.append(mask.reshape(view.depth_m.shape))
     return Segmentation(tuple(masks), plane, plane_z, focus, n_clusters, obj)

@@ -16,3 +16,4 @@ segmentation:        # taskgrasp_core.segmentation: support-plane RANSAC + DBSCA
   cluster_eps_m: 0.01
   cluster_min_points: 10
   pixel_tolerance_m: 0.006
+  support_band_m: 0.005
