@@ -153,8 +153,14 @@ def test_capture_without_masks_is_segmented_and_planned(tmp_path):
     folder = tmp_path / "capture"
     shutil.copytree(SHIPPED, folder)
     _strip_masks(folder)
+    # tool_use: the handle. (Handover seeds on the shaft, whose lowest 4 mm go with the
+    # plane; every such candidate failed the table clearance in this capture: no_grasp.)
     cfg = _compose(
-        "source=capture", f"source.path={folder}", "keypoints=oracle", "output.plan=false"
+        "source=capture",
+        f"source.path={folder}",
+        "keypoints=oracle",
+        "task=tool_use",
+        "output.plan=false",
     )
     run_dir = tmp_path / "run"
     assert run_config(cfg, run_dir) == 0
@@ -197,7 +203,7 @@ def test_an_object_outside_every_view_fails_naming_the_frames():
         d = v.depth_m.reshape(-1).copy()
         d[flat[pts[:, 2] > cap.support_z_m + 0.004]] = 0.0
         empty.append(RGBDView(v.camera, v.rgb, d.reshape(v.depth_m.shape), v.mask, v.depth_var_m2))
-    with pytest.raises(InputError, match=r"outside every view.*'view0', 'view1'"):
+    with pytest.raises(InputError, match=r"frames \['view0', 'view1'.*outside every view"):
         segment_views(empty, cap.support_z_m, SegmentationSettings())
 
     from taskgrasp_core.pipeline import check_object_pixels
