@@ -1,11 +1,12 @@
 """Stability and task suitability against each realism knob's level (taskgrasp_core.realism).
 
-Run: ``.venv/bin/python benchmarks/bench_realism.py [trials] [out.json] [fusion]`` (default 5
-trials per level, seeds 0..trials-1, fusion tsdf). Every trial is the default one (screwdriver
-canonical_0, handover, oracle keypoints, the task model, MuJoCo) with the given fusion, one knob
-at one level and the others off; level 0 is the shared baseline. The TSDF by default, because
-on these seeds the default pSDF trial finds no grasp for 4 of 5 (docs/fusion.md), which would
-leave nothing to degrade. The same seeds at every level, and the knobs draw
+Run: ``.venv/bin/python benchmarks/bench_realism.py [trials] [out.json] [task]`` (default 5
+trials per level, seeds 0..trials-1, task tool_use). Every trial is the default one
+(screwdriver canonical_0, pSDF, oracle keypoints, the task model, MuJoCo) for the given task,
+one knob at one level and the others off; level 0 is the shared baseline. Tool use by default:
+it holds 5 of 5 at level 0, so there is something to lose, while the default handover is the
+known hard case (docs/results.md: 33 % stable; 0 of 5 held on these seeds with the TSDF, and the
+pSDF found no grasp for 4 of 5, docs/fusion.md). The same seeds at every level, and the knobs draw
 from their own generator, so a level changes only what the knob changes. Prints one Markdown
 row per knob and level: stable (of trials), task-suitable for handover (of the stable ones),
 no grasp and errors. About 10 minutes on a 2-core machine.
@@ -48,7 +49,7 @@ def main(argv: list[str]) -> int:
 
     trials = int(argv[0]) if argv else 5
     out_path = Path(argv[1]) if len(argv) > 1 else None
-    fusion = argv[2] if len(argv) > 2 else "tsdf"
+    task = argv[2] if len(argv) > 2 else "tool_use"
     pm, infos = discover()
     registry = build_registry(pm, infos)
     cells: list[tuple[str, float]] = [("baseline", 0.0)]
@@ -61,7 +62,7 @@ def main(argv: list[str]) -> int:
             for seed in range(trials):
                 overrides = [
                     f"seed={seed}",
-                    f"fusion={fusion}",
+                    f"task={task}",
                     "output.scene_png=false",
                     "output.cloud_ply=false",
                     "output.plan=false",
@@ -83,6 +84,7 @@ def main(argv: list[str]) -> int:
             print(json.dumps(rows[-1]), flush=True)
     wall = time.perf_counter() - t0
     print(f"\n{len(cells) * trials} trials in {wall / 60:.1f} min\n")
+    print(f"task {task}")
     print("| knob | level | stable | task-suitable (of stable) | no grasp | error |")
     print("|---|---|---|---|---|---|")
     for r in rows:
