@@ -320,7 +320,7 @@ def load_capture(path: str | os.PathLike[str]) -> Capture:
             var = depth_variance_m2(depth, theta, sensor)  # eqs. 7-9
             std_given.append(False)
         var = np.where(depth > 0, var, 0.0)
-        rgb = np.ascontiguousarray(cv2.cvtColor(color, cv2.COLOR_BGR2RGB))
+        rgb = np.ascontiguousarray(cv2.cvtColor(color, cv2.COLOR_BGR2RGB), dtype=np.uint8)
         views.append(RGBDView(CameraSpec(name, intr, T_world_cam), rgb, depth, mask, var))
     truth = _keypoints(top) if top.has("keypoints_truth") else None
     return Capture(

@@ -124,7 +124,8 @@ def miscalibrated(camera: CameraSpec, s: RealismSettings, rng: np.random.Generat
 def _disc(radius_px: int) -> NDArray[np.uint8]:
     import cv2
 
-    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius_px + 1, 2 * radius_px + 1))
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius_px + 1, 2 * radius_px + 1))
+    return np.asarray(k, dtype=np.uint8)
 
 
 def _stamp(shape: tuple[int, int], centres: NDArray[np.int64], radius_px: int) -> NDArray[np.bool_]:
@@ -180,9 +181,9 @@ def degrade_mask(
 
     m = mask.astype(np.uint8)
     if s.mask_erosion_px:
-        m = cv2.erode(m, _disc(int(s.mask_erosion_px)))
+        m = np.asarray(cv2.erode(m, _disc(int(s.mask_erosion_px))), dtype=np.uint8)
     if s.mask_dilation_px:
-        m = cv2.dilate(m, _disc(int(s.mask_dilation_px)))
+        m = np.asarray(cv2.dilate(m, _disc(int(s.mask_dilation_px))), dtype=np.uint8)
     out = m > 0
     if s.spurious_blobs:
         bg = np.argwhere(~out & (depth_m > 0))

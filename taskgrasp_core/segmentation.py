@@ -159,8 +159,8 @@ def focus_point(views: Sequence[RGBDView]) -> Float:
     if len(views) < 2 or abs(np.linalg.det(A)) < 1e-9:
         # One camera (or parallel axes): the point 0.5 m along the first camera's axis.
         T = views[0].camera.T_world_cam
-        return T[:3, 3] + 0.5 * T[:3, 2]
-    return np.linalg.solve(A, b)
+        return np.asarray(T[:3, 3] + 0.5 * T[:3, 2], dtype=np.float64)
+    return np.asarray(np.linalg.solve(A, b), dtype=np.float64)
 
 
 def segment_views(

@@ -232,3 +232,31 @@ def test_invalid_settings_name_the_key():
         PsdfFusion(voxel_size_m=0.0)
     with pytest.raises(ConfigError, match="fusion.sampling_std_voxels"):
         PsdfFusion(sampling_std_voxels=-1.0)
+
+
+@pytest.mark.parametrize("name", FUSIONS)
+def test_a_grid_above_the_memory_bound_is_refused_with_the_numbers(registry, name):
+    views, _ = sphere_views()
+    # One block is 80 KB; a 0.2 MB bound holds two.
+    fusion = registry.create("fusion", name, {"max_grid_mb": 0.2, "block_count": 2}, "fusion")
+    with pytest.raises(InputError, match=r"view 'view0' needs \d+ voxel blocks = \d+ MB.*0.2 MB"):
+        fusion.fuse(views)
+    with pytest.raises(ConfigError, match="fusion.max_grid_mb|fusion.block_count"):
+        registry.create("fusion", name, {"max_grid_mb": 1.0, "block_count": 1000}, "fusion")
+
+
+def test_psdf_ignores_zero_and_out_of_range_depth():
+    """Pixels without a return (0) and beyond depth_max_m add nothing to the grid."""
+    a, b = 1e-6, 1e-6
+    views = [_plane_view(0.5, a), _plane_view(0.5, b)]
+    fusion = PsdfFusion(sampling_std_voxels=0.0, depth_max_m=1.0)
+    full = fusion.integrate(views)
+    holed = []
+    for v in views:
+        d = v.depth_m.copy()
+        d[:, :16] = 0.0  # no return on the left half
+        d[:8, 16:] = 5.0  # beyond depth_max_m on a quarter
+        holed.append(_with(v, depth_m=d, depth_var_m2=np.where(d > 0, a, 0.0)))
+    part = fusion.integrate(holed)
+    assert 0 < len(part.coords_world) < len(full.coords_world)
+    assert np.allclose(part.variance_m2[part.n_views == 2], a * b / (a + b), rtol=1e-5)
