@@ -1,0 +1,72 @@
+"""grasp.json: the poses a robot program executes, checked on a record made by hand."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from taskgrasp_core.geometry import invert, make_pose, rot_z
+from taskgrasp_core.plan_outputs import eigengrasp_amplitudes, plan_dict, taskgrasp_trial_finished
+from taskgrasp_core.records import TrialRecord
+from taskgrasp_core.types import Grasp, KeypointSchema, Observation, ScoredGrasp
+from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+
+
+def _record(compose, T_world_base) -> TrialRecord:
+    from taskgrasp_core.config import unpack
+
+    settings = unpack(compose("executor=none", "execution.pregrasp_offset_m=0.07"))
+    record = TrialRecord(settings)
+    schema = KeypointSchema("screwdriver", ("a", "b"), ((0, 1),))
+    record.observation = Observation((), schema, 0.01, T_world_base=T_world_base, source="t")
+    # A top-down grasp: approach (gripper z) along world -z, 5 cm above the floor.
+    R = np.diag([1.0, -1.0, -1.0])
+    T = make_pose(R, (0.5, 0.1, 0.05))
+    g = Grasp(T, 0.03, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), -1, 0.05)
+    record.best = ScoredGrasp(g, {"contact_angle": 0.5, "task": 0.25}, 0.4)
+    record.criterion_symbols = {"contact_angle": "P1", "task": "P3"}
+    record.gripper_spec = panda_gripper_spec()
+    record.status = "planned"
+    return record
+
+
+def test_poses_pregrasp_base_frame_and_opening(compose, tmp_path):
+    T_world_base = make_pose(rot_z(np.pi / 2), (0.2, -0.1, 0.0))
+    record = _record(compose, T_world_base)
+    taskgrasp_trial_finished(record=record, run_dir=tmp_path)
+    plan = json.loads((tmp_path / "grasp.json").read_text())
+    assert plan == json.loads(json.dumps(plan_dict(record)))
+    T = np.array(plan["T_world_gripper"])
+    # Pre-grasp 7 cm back along the approach axis: 7 cm higher for a top-down grasp.
+    pre = np.array(plan["T_world_gripper_pregrasp"])
+    assert np.allclose(pre[:3, 3], T[:3, 3] + [0, 0, 0.07]) and np.allclose(pre[:3, :3], T[:3, :3])
+    spec = panda_gripper_spec()
+    assert np.allclose(plan["T_world_hand"], T @ invert(spec.T_hand_tcp), atol=1e-6)
+    assert np.allclose(plan["T_base_gripper"], invert(T_world_base) @ T, atol=1e-6)
+    assert np.allclose(
+        plan["T_base_hand_pregrasp"],
+        invert(T_world_base) @ pre @ invert(spec.T_hand_tcp),
+        atol=1e-6,
+    )
+    o = plan["opening"]
+    assert o["width_m"] == 0.03 and o["pregrasp_width_m"] == 0.05
+    assert o["eigengrasp_amplitudes"] == [pytest.approx(0.015)]
+    assert o["pregrasp_eigengrasp_amplitudes"] == [pytest.approx(0.025)]
+    assert plan["score"]["P1"] == 0.5 and plan["score"]["total"] == 0.4
+    assert plan["status"] == "planned" and plan["executor"] == "none"
+    assert (tmp_path / "result.json").exists() is False  # this observer writes only its own
+
+
+def test_no_base_no_base_frame_poses(compose):
+    plan = plan_dict(_record(compose, None))
+    assert plan is not None and plan["T_world_base"] is None
+    assert not [k for k in plan if k.startswith("T_base_")]
+
+
+def test_eigengrasp_amplitudes_solve_the_finger_travel():
+    # Two eigengrasps over three joints: the least-squares amplitudes reproduce q = w/2.
+    B = np.array([[1.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    a = eigengrasp_amplitudes(B, 0.04)
+    assert np.allclose(np.array(a) @ B, 0.02)
