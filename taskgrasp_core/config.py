@@ -21,6 +21,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from taskgrasp_core.cameras import CameraRig
 from taskgrasp_core.errors import ConfigError
 from taskgrasp_core.realism import RealismSettings
+from taskgrasp_core.segmentation import SegmentationSettings
 from taskgrasp_core.types import ExecutionProtocol, SceneLayout
 from taskgrasp_core.validation import (
     UINT32_MAX,
@@ -82,20 +83,9 @@ EXECUTORS = ("simulator", "none")
 MASK_MODES = ("auto", "capture", "segment")
 
 
-@dataclass
-class SegmentationConf:
-    """Object masks for a capture without them: support-plane RANSAC plus DBSCAN clustering
-    of what lies above it (taskgrasp_core.segmentation.SegmentationSettings)."""
-
-    plane_distance_m: float = 0.004
-    min_height_m: float = 0.006
-    max_height_m: float = 0.4
-    crop_radius_m: float = 0.0
-    voxel_m: float = 0.003
-    cluster_eps_m: float = 0.01
-    cluster_min_points: int = 10
-    pixel_tolerance_m: float = 0.006
-    support_band_m: float = 0.005
+# Object masks for a capture without them: support-plane RANSAC plus DBSCAN clustering of
+# what lies above it (taskgrasp_core.segmentation.SegmentationSettings holds the defaults).
+SegmentationConf = schema_of(SegmentationSettings, "SegmentationConf")
 
 
 @dataclass
@@ -303,6 +293,7 @@ def unpack_source(cfg: DictConfig) -> tuple[SourceChoice, str]:
         )
     seg = dict(data.get("segmentation") or {})
     _check_keys(OmegaConf.create(seg), SegmentationConf, "source.segmentation")
+    SegmentationSettings(**seg)  # ranges checked here, before anything is built
     ex_node = cfg.get("executor")
     executor = str(_plain(ex_node, "executor").get("name", "simulator")) if ex_node else "simulator"
     if executor not in EXECUTORS:

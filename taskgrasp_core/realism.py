@@ -31,13 +31,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
 
-from taskgrasp_core.errors import ConfigError
 from taskgrasp_core.geometry import make_pose, rotation_about
 from taskgrasp_core.types import CameraSpec, RGBDView
+from taskgrasp_core.validation import Range, check_fields
 
 Float = NDArray[np.float64]
 
@@ -49,42 +50,19 @@ REALISM_STREAM = 0x5EA1
 class RealismSettings:
     """Seeded errors of a real rig (module docstring); all 0 = the views as the source gave."""
 
-    extrinsic_translation_mm: float = 0.0
-    extrinsic_rotation_deg: float = 0.0
-    mask_erosion_px: int = 0
-    mask_dilation_px: int = 0
-    spurious_blobs: int = 0
-    spurious_blob_radius_px: int = 8
-    depth_hole_fraction: float = 0.0
-    depth_hole_radius_px: int = 4
-    flying_pixel_fraction: float = 0.0
-    flying_edge_jump_m: float = 0.01
+    extrinsic_translation_mm: Annotated[float, Range(0.0, 100.0)] = 0.0
+    extrinsic_rotation_deg: Annotated[float, Range(0.0, 30.0)] = 0.0
+    mask_erosion_px: Annotated[int, Range(0, 64)] = 0
+    mask_dilation_px: Annotated[int, Range(0, 64)] = 0
+    spurious_blobs: Annotated[int, Range(0, 1000)] = 0
+    spurious_blob_radius_px: Annotated[int, Range(1, 256)] = 8
+    depth_hole_fraction: Annotated[float, Range(0.0, 1.0)] = 0.0
+    depth_hole_radius_px: Annotated[int, Range(1, 256)] = 4
+    flying_pixel_fraction: Annotated[float, Range(0.0, 1.0)] = 0.0
+    flying_edge_jump_m: Annotated[float, Range(0.0, 1.0, low_open=True)] = 0.01
 
     def __post_init__(self) -> None:
-        for key in (
-            "extrinsic_translation_mm",
-            "extrinsic_rotation_deg",
-            "mask_erosion_px",
-            "mask_dilation_px",
-            "spurious_blobs",
-            "depth_hole_fraction",
-            "flying_pixel_fraction",
-        ):
-            value = getattr(self, key)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise ConfigError(f"realism.{key}: expected a number >= 0, got {value!r}")
-        for key in ("depth_hole_fraction", "flying_pixel_fraction"):
-            if getattr(self, key) > 1:
-                raise ConfigError(
-                    f"realism.{key}: expected a fraction in [0, 1], got {getattr(self, key)}"
-                )
-        for key in ("spurious_blob_radius_px", "depth_hole_radius_px"):
-            if getattr(self, key) < 1:
-                raise ConfigError(f"realism.{key}: expected >= 1 pixel, got {getattr(self, key)}")
-        if self.flying_edge_jump_m <= 0:
-            raise ConfigError(
-                f"realism.flying_edge_jump_m: expected > 0, got {self.flying_edge_jump_m}"
-            )
+        check_fields(self, "realism")
 
     @property
     def active(self) -> bool:

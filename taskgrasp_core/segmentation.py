@@ -27,12 +27,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
 
-from taskgrasp_core.errors import ConfigError, InputError
+from taskgrasp_core.errors import InputError
 from taskgrasp_core.types import RGBDView
+from taskgrasp_core.validation import Range, check_fields, check_order
 
 Float = NDArray[np.float64]
 Bool = NDArray[np.bool_]
@@ -44,44 +46,24 @@ _MAX_TILT_DEG = 10.0
 class SegmentationSettings:
     """Settings of :func:`segment_views` (module docstring, steps 1-5)."""
 
-    plane_distance_m: float = 0.004
-    min_height_m: float = 0.006
-    max_height_m: float = 0.4
-    crop_radius_m: float = 0.0
-    voxel_m: float = 0.003
-    cluster_eps_m: float = 0.01
-    cluster_min_points: int = 10
-    pixel_tolerance_m: float = 0.006
-    support_band_m: float = 0.005
+    plane_distance_m: Annotated[float, Range(0.0, 0.1, low_open=True)] = 0.004
+    min_height_m: Annotated[float, Range(0.0, 1.0, low_open=True)] = 0.006
+    max_height_m: Annotated[float, Range(0.0, 5.0, low_open=True)] = 0.4
+    crop_radius_m: Annotated[float, Range(0.0, 10.0)] = 0.0
+    voxel_m: Annotated[float, Range(0.0002, 0.05)] = 0.003
+    cluster_eps_m: Annotated[float, Range(0.0, 0.2, low_open=True)] = 0.01
+    cluster_min_points: Annotated[int, Range(1, 100000)] = 10
+    pixel_tolerance_m: Annotated[float, Range(0.0, 0.1, low_open=True)] = 0.006
+    support_band_m: Annotated[float, Range(0.0, 0.5, low_open=True)] = 0.005
 
     def __post_init__(self) -> None:
-        for key in (
-            "plane_distance_m",
-            "min_height_m",
-            "max_height_m",
-            "voxel_m",
-            "cluster_eps_m",
-            "pixel_tolerance_m",
-            "support_band_m",
-        ):
-            if not getattr(self, key) > 0:
-                raise ConfigError(
-                    f"source.segmentation.{key}: must be positive, got {getattr(self, key)}"
-                )
-        if self.crop_radius_m < 0:
-            raise ConfigError(
-                f"source.segmentation.crop_radius_m: must be >= 0, got {self.crop_radius_m}"
-            )
-        if self.cluster_min_points < 1:
-            raise ConfigError(
-                "source.segmentation.cluster_min_points: must be >= 1, got "
-                f"{self.cluster_min_points}"
-            )
-        if self.max_height_m <= self.min_height_m:
-            raise ConfigError(
-                f"source.segmentation.max_height_m: {self.max_height_m} must exceed "
-                f"min_height_m {self.min_height_m}"
-            )
+        check_fields(self, "source.segmentation")
+        check_order(
+            "source.segmentation.min_height_m",
+            self.min_height_m,
+            "source.segmentation.max_height_m",
+            self.max_height_m,
+        )
 
 
 @dataclass(frozen=True)
