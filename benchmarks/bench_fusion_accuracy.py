@@ -71,7 +71,8 @@ def metrics(cloud: Any, obj: Any, T_world_obj: np.ndarray) -> dict[str, Any]:
     pts = cloud.points_world
     d_cloud = scene.compute_distance(o3d.core.Tensor(pts.astype(np.float32))).numpy()
     legacy = mesh.to_legacy()
-    samples = np.asarray(legacy.sample_points_uniformly(SURFACE_SAMPLES, seed=0).points)
+    o3d.utility.random.seed(0)  # the same surface samples on every run
+    samples = np.asarray(legacy.sample_points_uniformly(SURFACE_SAMPLES).points)
     d_surface, _ = cKDTree(pts).query(samples)
     acc, comp = float(d_cloud.mean()), float(d_surface.mean())
     out = {

@@ -48,6 +48,8 @@ def test_every_option_of_every_group_composes_and_unpacks(compose, group):
         overrides = [f"{prefix}{group}={option}"]
         if group == "object" and option == "mesh":
             overrides.append("object.spec=some/spec.yaml")
+        if group == "source" and option == "capture":
+            overrides.append("source.path=some/capture")
         cfg = compose(*overrides)
         settings = unpack(cfg)
         # Provider settings must match the selected plugin's factory signature.
@@ -96,7 +98,7 @@ def test_unknown_plugin_name_lists_registered(compose):
 
 
 def test_unknown_plugin_setting_names_key_and_valid_ones(compose):
-    cfg = compose("+fusion.voxel_size_mm=2")
+    cfg = compose("fusion=tsdf", "+fusion.voxel_size_mm=2")
     settings = unpack(cfg)
     registry, _ = load_registry()
     with pytest.raises(ConfigError, match=r"fusion\.voxel_size_mm: unknown setting.*voxel_size_m"):

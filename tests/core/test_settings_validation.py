@@ -153,7 +153,9 @@ def test_probe_is_refused_naming_key_value_and_range(compose, registry_pm, overr
 def test_integer_tsdf_settings_reach_open3d_as_floats(compose, registry_pm):
     """``fusion.trunc_voxel_multiplier=6`` (int) once reached Open3D as a TypeError."""
     registry, _ = registry_pm
-    settings = unpack(compose("fusion.trunc_voxel_multiplier=6", "fusion.depth_max_m=2"))
+    settings = unpack(
+        compose("fusion=tsdf", "fusion.trunc_voxel_multiplier=6", "fusion.depth_max_m=2")
+    )
     assert type(settings.fusion.settings["trunc_voxel_multiplier"]) is int
     fusion = registry.create("fusion", "tsdf", settings.fusion.settings, "fusion")
     assert type(fusion.trunc_voxel_multiplier) is float
