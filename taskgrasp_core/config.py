@@ -96,7 +96,7 @@ class SourceConf:
     name: str = "simulator"
     path: Optional[str] = None  # noqa: UP045 - OmegaConf reads typing.Optional
     masks: str = "auto"
-    segmentation: SegmentationConf = field(default_factory=SegmentationConf)
+    segmentation: Any = field(default_factory=SegmentationConf)
 
 
 @dataclass
@@ -172,6 +172,7 @@ class OutputConf:
 
     cloud_ply: bool = True
     scene_png: bool = True
+    candidates_png: bool = True  # the best five candidates with the hand's geometry
     views_png: bool = False
     capture: bool = False
     plan: bool = True

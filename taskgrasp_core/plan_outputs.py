@@ -3,7 +3,8 @@
 ``grasp.json`` (schema in docs/capture.md) gives the grasp as TCP and hand (flange) poses in
 the world frame and, when the source knows the robot base, in the base frame; the pre-grasp
 poses ``execution.pregrasp_offset_m`` back along the approach axis (as the simulators execute
-it); the opening and the eigengrasp amplitudes; the score breakdown; the depth faults and where
+it); the hand's eigengrasp amplitudes and joints at the grasp and in the pre-shape; the score
+breakdown; the depth faults and where
 the masks came from. ``grasp_on_cloud.png`` draws the grasp on the fused cloud from two virtual
 cameras. With ``output.capture=true`` the trial's views are written as a capture
 (:func:`taskgrasp_core.capture.write_capture`) into ``capture/``.
@@ -44,21 +45,6 @@ def _m(a: Any) -> Any:
     return None if a is None else np.asarray(a, dtype=np.float64).round(7).tolist()
 
 
-def eigengrasp_amplitudes(basis: NDArray[np.float64], width_m: float) -> list[float]:
-    """Amplitudes ``a`` with finger joints ``q = a @ basis`` for a parallel opening ``width_m``.
-
-    Each finger of a parallel jaw travels half the opening (q = width/2 per finger); for a
-    basis of E eigengrasps over D joints this is the least-squares solution.
-
-    >>> eigengrasp_amplitudes(np.array([[1.0, 1.0]]), 0.04)
-    [0.02]
-    """
-    B = np.asarray(basis, dtype=np.float64)
-    q = np.full(B.shape[1], width_m / 2.0)
-    a, *_ = np.linalg.lstsq(B.T, q, rcond=None)
-    return [round(float(x), 7) for x in a]
-
-
 def plan_dict(record: TrialRecord) -> dict[str, Any] | None:
     """The content of grasp.json (None without a planned grasp)."""
     if record.best is None or record.observation is None:
@@ -95,20 +81,25 @@ def plan_dict(record: TrialRecord) -> dict[str, Any] | None:
         for k, v in poses.items():
             out[k.replace("T_world_", "T_base_")] = _m(T_base_world @ v)
     out["pregrasp_offset_m"] = offset
-    out["opening"] = {
-        "width_m": round(g.width_m, 7),
-        "pregrasp_width_m": None if g.pregrasp_width_m is None else round(g.pregrasp_width_m, 7),
-        "max_width_m": None if spec is None else spec.max_width_m,
+    # The hand's posture: eigengrasp amplitudes a and joints q (q = origin + a E, with the
+    # fingers that stopped early kept where they touched), at the grasp and in the pre-shape.
+    pre_a = g.pregrasp_amplitudes
+    if pre_a is None and spec is not None:
+        pre_a = spec.open_amplitudes()
+    pre_q = g.pregrasp_joint_positions
+    if pre_q is None and spec is not None and pre_a is not None:
+        pre_q = spec.posture(pre_a)
+    out["hand"] = {
+        "eigengrasp_names": None if spec is None else list(spec.eigengrasp_names),
+        "joint_names": None if spec is None else list(spec.joint_names),
+        "amplitudes": _m(g.amplitudes),
+        "joint_positions": _m(g.joint_positions),
+        "pregrasp_amplitudes": _m(pre_a),
+        "pregrasp_joint_positions": _m(pre_q),
+        "eigengrasp_origin": None if spec is None else _m(spec.eigengrasp_origin),
         "eigengrasps": None if spec is None else _m(spec.eigengrasps),
-        "eigengrasp_amplitudes": None
-        if spec is None
-        else eigengrasp_amplitudes(spec.eigengrasps, g.width_m),
-        "pregrasp_eigengrasp_amplitudes": None
-        if spec is None
-        else eigengrasp_amplitudes(
-            spec.eigengrasps, spec.max_width_m if g.pregrasp_width_m is None else g.pregrasp_width_m
-        ),
     }
+    out["contact_fingers"] = list(g.contact_fingers)
     out["contacts_world"] = _m(g.contacts_world)
     out["contact_normals_world"] = _m(g.contact_normals_world)
     terms = {record.criterion_symbols.get(k, k): v for k, v in record.best.terms.items()}
@@ -186,7 +177,7 @@ def grasp_on_cloud(record: TrialRecord) -> NDArray[np.uint8] | None:
     obs = record.observation
     text = f"{obs.schema.class_name if obs else '?'} / {record.settings.task}"
     if record.best is not None:
-        text += f"  score {record.best.total:.2f}  width {record.best.grasp.width_m * 1000:.0f} mm"
+        text += f"  score {record.best.total:.2f}"
     else:
         text += f"  {record.status}"
     cv2.putText(img, text, (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 2, cv2.LINE_AA)

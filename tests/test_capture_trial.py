@@ -85,9 +85,11 @@ def test_capture_run_writes_what_a_robot_program_needs(capture_run):
 
     T_hand = np.array(plan["T_world_hand"])
     assert np.allclose(np.linalg.inv(T_hand) @ T, panda_gripper_spec().T_hand_tcp, atol=1e-5)
-    opening = plan["opening"]
-    assert 0 < opening["width_m"] <= opening["pregrasp_width_m"] <= opening["max_width_m"]
-    assert opening["eigengrasp_amplitudes"] == [pytest.approx(opening["width_m"] / 2, abs=1e-6)]
+    hand = plan["hand"]
+    q, q_pre = np.array(hand["joint_positions"]), np.array(hand["pregrasp_joint_positions"])
+    # A parallel jaw: both fingers travel alike, and the pre-shape is at least as open.
+    assert q.shape == (2,) and q[0] == pytest.approx(q[1]) and np.all(q_pre >= q - 1e-9)
+    assert len(hand["amplitudes"]) == len(hand["eigengrasp_names"]) == 1
     score = plan["score"]
     assert {"P1", "P2", "P3", "total"} <= set(score)
     assert plan["cloud"]["points"] > 300

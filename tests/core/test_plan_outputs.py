@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from taskgrasp_core.geometry import invert, make_pose, rot_z
-from taskgrasp_core.plan_outputs import eigengrasp_amplitudes, plan_dict, taskgrasp_trial_finished
+from taskgrasp_core.plan_outputs import plan_dict, taskgrasp_trial_finished
 from taskgrasp_core.records import TrialRecord
-from taskgrasp_core.types import Grasp, KeypointSchema, Observation, ScoredGrasp
-from taskgrasp_plugins.grippers.panda_spec import panda_gripper_spec
+from taskgrasp_core.types import KeypointSchema, Observation, ScoredGrasp
+from taskgrasp_plugins.grippers.panda_spec import FINGER_MAX_M, panda_grasp, panda_gripper_spec
 
 
 def _record(compose, T_world_base) -> TrialRecord:
@@ -24,7 +24,7 @@ def _record(compose, T_world_base) -> TrialRecord:
     # A top-down grasp: approach (gripper z) along world -z, 5 cm above the floor.
     R = np.diag([1.0, -1.0, -1.0])
     T = make_pose(R, (0.5, 0.1, 0.05))
-    g = Grasp(T, 0.03, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), -1, 0.05)
+    g = panda_grasp(T, 0.03, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), 0.05)
     record.best = ScoredGrasp(g, {"contact_angle": 0.5, "task": 0.25}, 0.4)
     record.criterion_symbols = {"contact_angle": "P1", "task": "P3"}
     record.gripper_spec = panda_gripper_spec()
@@ -50,10 +50,13 @@ def test_poses_pregrasp_base_frame_and_opening(compose, tmp_path):
         invert(T_world_base) @ pre @ invert(spec.T_hand_tcp),
         atol=1e-6,
     )
-    o = plan["opening"]
-    assert o["width_m"] == 0.03 and o["pregrasp_width_m"] == 0.05
-    assert o["eigengrasp_amplitudes"] == [pytest.approx(0.015)]
-    assert o["pregrasp_eigengrasp_amplitudes"] == [pytest.approx(0.025)]
+    hand = plan["hand"]
+    # The Panda's fingers each travel half the opening; its amplitude closes from fully open.
+    assert hand["joint_positions"] == [pytest.approx(0.015), pytest.approx(0.015)]
+    assert hand["pregrasp_joint_positions"] == [pytest.approx(0.025), pytest.approx(0.025)]
+    assert hand["amplitudes"] == [pytest.approx(FINGER_MAX_M - 0.015)]
+    assert hand["pregrasp_amplitudes"] == [pytest.approx(FINGER_MAX_M - 0.025)]
+    assert len(hand["joint_names"]) == 2 and len(hand["eigengrasp_names"]) == 1
     assert plan["score"]["P1"] == 0.5 and plan["score"]["total"] == 0.4
     assert plan["status"] == "planned" and plan["executor"] == "none"
     assert (tmp_path / "result.json").exists() is False  # this observer writes only its own
@@ -65,8 +68,16 @@ def test_no_base_no_base_frame_poses(compose):
     assert not [k for k in plan if k.startswith("T_base_")]
 
 
-def test_eigengrasp_amplitudes_solve_the_finger_travel():
-    # Two eigengrasps over three joints: the least-squares amplitudes reproduce q = w/2.
-    B = np.array([[1.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-    a = eigengrasp_amplitudes(B, 0.04)
-    assert np.allclose(np.array(a) @ B, 0.02)
+def test_an_open_pre_shape_is_written_as_the_hands_open_posture(compose):
+    record = _record(compose, None)
+    g = record.best.grasp
+    import dataclasses
+
+    record.best = dataclasses.replace(
+        record.best,
+        grasp=dataclasses.replace(g, pregrasp_amplitudes=None, pregrasp_joint_positions=None),
+    )
+    hand = plan_dict(record)["hand"]
+    spec = panda_gripper_spec()
+    assert np.allclose(hand["pregrasp_amplitudes"], spec.open_amplitudes())
+    assert np.allclose(hand["pregrasp_joint_positions"], spec.posture(spec.open_amplitudes()))
