@@ -32,7 +32,7 @@ try:
     main(sys.argv[1:])
 except SystemExit as exc:
     code = exc.code
-engines = [m for m in ("mujoco", "pybullet", "pybullet_data") if m in sys.modules]
+engines = [m for m in ("mujoco", "pybullet") if m in sys.modules]
 print(json.dumps({"code": code, "engines": engines}))
 """
 
@@ -61,6 +61,8 @@ def capture_run(tmp_path_factory):
 def test_capture_plans_a_grasp_without_importing_a_simulator(capture_run):
     report, run_dir, stderr = capture_run
     assert report["code"] in (0, None), stderr
+    # Neither engine. (pybullet_data, a folder of URDF files, is read for the Panda's hand
+    # description by taskgrasp_core.hands; it imports no engine.)
     assert report["engines"] == []
     result = json.loads((run_dir / "result.json").read_text())
     assert result["status"] == "planned" and result["execution"] is None
