@@ -73,6 +73,8 @@ class TrialRecord:
     timings_s: dict[str, float] = field(default_factory=dict)
     gripper_spec: GripperSpec | None = None  # the planning gripper's geometry (grasp.json)
     realism: dict[str, Any] = field(default_factory=dict)  # what the realism knobs changed
+    # Observers that raised, each with its error (filled after the trial by notify_observers).
+    observer_failures: dict[str, str] = field(default_factory=dict)
 
     @property
     def views(self) -> tuple[RGBDView, ...]:
