@@ -189,7 +189,10 @@ def register_launchers() -> None:
     Hydra finds plugins by walking the ``hydra_plugins`` namespace on disk, which misses a
     package installed in editable mode; registering by hand works for every install.
     """
+    import inspect
+
     from hydra.core.plugins import Plugins
+    from hydra.plugins.plugin import Plugin
 
     from hydra_plugins.taskgrasp_launchers import launchers
 
@@ -199,7 +202,10 @@ def register_launchers() -> None:
         launchers.SlurmLauncher,
         launchers.SlurmLocalLauncher,
     ):
-        Plugins.instance().register(cls)
+        # A launcher whose extra (ray, submitit) is not installed falls back to a plain
+        # class; Hydra refuses to register it, and every run would fail.
+        if issubclass(cls, Plugin) and not inspect.isabstract(cls):
+            Plugins.instance().register(cls)
 
 
 def _hydra_entry() -> None:

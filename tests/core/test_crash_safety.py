@@ -18,7 +18,8 @@ from taskgrasp_core.pipeline import notify_observers
 from taskgrasp_core.plugins import discover
 from taskgrasp_core.records import TrialRecord
 from taskgrasp_core.report import read_trial
-from taskgrasp_core.types import Grasp, ScoredGrasp
+from taskgrasp_core.types import ScoredGrasp
+from taskgrasp_plugins.grippers.panda_spec import panda_grasp
 
 
 def _disk_full(*_args, **_kwargs):
@@ -66,7 +67,7 @@ def test_the_result_observer_on_a_full_disk_fails_and_writes_nothing(
 
 def test_nan_and_infinity_are_written_as_null_and_named(compose, tmp_path):
     record = _record(compose)
-    g = Grasp(np.eye(4), 0.02, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))
+    g = panda_grasp(np.eye(4), 0.02, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))
     record.best = ScoredGrasp(g, {"contact_angle": float("nan"), "task": 0.5}, float("inf"))
     record.criterion_symbols = {"contact_angle": "P1", "task": "P3"}
     record.timings_s["fusion"] = float("nan")
