@@ -189,8 +189,6 @@ def register_launchers() -> None:
     Hydra finds plugins by walking the ``hydra_plugins`` namespace on disk, which misses a
     package installed in editable mode; registering by hand works for every install.
     """
-    import inspect
-
     from hydra.core.plugins import Plugins
     from hydra.plugins.plugin import Plugin
 
@@ -202,9 +200,9 @@ def register_launchers() -> None:
         launchers.SlurmLauncher,
         launchers.SlurmLocalLauncher,
     ):
-        # A launcher whose extra (ray, submitit) is not installed falls back to a plain
-        # class; Hydra refuses to register it, and every run would fail.
-        if issubclass(cls, Plugin) and not inspect.isabstract(cls):
+        # Without its optional extra ([ray], [slurm]) a launcher has no Hydra base class:
+        # it is left out, and choosing it says which extra to install.
+        if isinstance(cls, type) and issubclass(cls, Plugin):
             Plugins.instance().register(cls)
 
 
