@@ -545,14 +545,30 @@ def test_pybullet_position_control_closes_the_hand(hand, tmp_path):
                 force=hand.desc["actuators"][master]["force_limit"],
                 physicsClientId=cid,
             )
+        joints = [index[n] for n in hand.joint_names]
+        peak = np.zeros(len(joints))
         for _ in range(360):  # 1.5 s at 240 Hz
             p.stepSimulation(physicsClientId=cid)
+            states = p.getJointStates(body, joints, physicsClientId=cid)
+            peak = np.maximum(peak, [abs(s[3]) for s in states])  # applied motor torque
         q = np.array(
             [p.getJointState(body, index[n], physicsClientId=cid)[0] for n in hand.joint_names]
         )
     finally:
         p.disconnect(cid)
     np.testing.assert_allclose(q, target, atol=2e-3)
+    limits = np.array(
+        [
+            hand.desc["actuators"][j["name"] if j["actuated"] else j["mimic"]["joint"]][
+                "force_limit"
+            ]
+            for j in hand.desc["joints"]
+        ]
+    )
+    # PyBullet's velocity-level position motor keeps its own gains (positionGain 0.1): here it
+    # stays below the limits (about 1.5 of 2.3 N m for the BarrettHand), which only cap it
+    assert np.all(peak <= limits * (1 + 1e-6))
+    assert np.all(peak > 0)
 
 
 # --------------------------------------------------------------------------------------------
