@@ -11,6 +11,7 @@ BarrettHand: link masses and inertias against Barrett's data and the collision m
 
 from __future__ import annotations
 
+import functools
 import importlib
 import itertools
 import math
@@ -228,7 +229,8 @@ def fk_numpy(hand: Hand, q: np.ndarray) -> dict[str, np.ndarray]:
     return T
 
 
-def fk_pybullet(hand: Hand, urdf: Path, q: np.ndarray) -> dict[str, np.ndarray]:
+def fk_pybullet(hand: Hand, urdf: Path, postures: list[np.ndarray]) -> list[dict[str, np.ndarray]]:
+    """``{link: T_root_link}`` from PyBullet's link frames, one dict per posture."""
     import pybullet as p
 
     cid = p.connect(p.DIRECT)
@@ -239,20 +241,23 @@ def fk_pybullet(hand: Hand, urdf: Path, q: np.ndarray) -> dict[str, np.ndarray]:
             info = p.getJointInfo(body, i, physicsClientId=cid)
             index[info[1].decode()] = i
             index[info[12].decode()] = i
-        for name, v in zip(hand.joint_names, q, strict=True):
-            p.resetJointState(body, index[name], float(v), physicsClientId=cid)
-        out = {hand.desc["root_link"]: np.eye(4)}
-        for link in hand.links:
-            if link == hand.desc["root_link"]:
-                continue
-            state = p.getLinkState(
-                body, index[link], computeForwardKinematics=True, physicsClientId=cid
-            )
-            T = np.eye(4)
-            T[:3, :3] = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-            T[:3, 3] = state[4]  # the URDF link frame, not the inertial frame
-            out[link] = T
-        return out
+        frames = []
+        for q in postures:
+            for name, v in zip(hand.joint_names, q, strict=True):
+                p.resetJointState(body, index[name], float(v), physicsClientId=cid)
+            out = {hand.desc["root_link"]: np.eye(4)}
+            for link in hand.links:
+                if link == hand.desc["root_link"]:
+                    continue
+                state = p.getLinkState(
+                    body, index[link], computeForwardKinematics=True, physicsClientId=cid
+                )
+                T = np.eye(4)
+                T[:3, :3] = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+                T[:3, 3] = state[4]  # the URDF link frame, not the inertial frame
+                out[link] = T
+            frames.append(out)
+        return frames
     finally:
         p.disconnect(cid)
 
@@ -293,10 +298,10 @@ def mujoco_spec(hand: Hand, urdf: Path, *, actuators: bool = False):
     return spec
 
 
-def fk_mujoco(hand: Hand, urdf: Path, q: np.ndarray) -> dict[str, np.ndarray]:
+def fk_mujoco(hand: Hand, model, q: np.ndarray) -> dict[str, np.ndarray]:
+    """``{link: T_root_link}`` from MuJoCo's body frames of ``model`` (compiled from the URDF)."""
     import mujoco
 
-    model = mujoco_spec(hand, urdf).compile()
     data = mujoco.MjData(model)
     for name, v in zip(hand.joint_names, q, strict=True):
         data.qpos[model.jnt_qposadr[model.joint(name).id]] = v
@@ -461,14 +466,12 @@ def test_numpy_fk_reproduces_a_joint_by_hand():
 
 def test_forward_kinematics_agree_between_numpy_pybullet_and_mujoco(hand, tmp_path):
     urdf = hand_only_urdf(hand, tmp_path)
+    model = mujoco_spec(hand, urdf).compile()
     origin, basis, amp = hand.eigen()
     postures = random_postures(hand, 6, seed=1) + [origin, origin + basis.T @ amp[:, 1]]
-    for q in postures:
+    for q, T_pybullet in zip(postures, fk_pybullet(hand, urdf, postures), strict=True):
         ref = fk_numpy(hand, q)
-        for engine, T in (
-            ("pybullet", fk_pybullet(hand, urdf, q)),
-            ("mujoco", fk_mujoco(hand, urdf, q)),
-        ):
+        for engine, T in (("pybullet", T_pybullet), ("mujoco", fk_mujoco(hand, model, q))):
             dp, dr = pose_errors(ref, T)
             assert dp <= FK_TOL_M and dr <= FK_TOL_RAD, (engine, q, dp, dr)
 
@@ -603,15 +606,20 @@ def test_barrett_masses_match_the_bh8_data():
     )
 
 
-def test_barrett_inertias_are_the_collision_meshes_at_uniform_density():
+@functools.cache
+def _union_of_pieces(paths: tuple[Path, ...]):
+    """The union of a link's convex collision pieces (links with the same meshes share it)."""
     import trimesh
 
+    pieces = [trimesh.load(m, force="mesh", process=False) for m in paths]
+    return trimesh.boolean.union(pieces, engine="manifold")
+
+
+def test_barrett_inertias_are_the_collision_meshes_at_uniform_density():
     hand = load_hand("barrett")
     for name, link in hand.links.items():
         assert np.all(link.off_diagonal_kg_m2 == 0), name  # principal axes: PyBullet reads diag
-        union = trimesh.boolean.union(
-            [trimesh.load(m, force="mesh") for m in link.collision_meshes], engine="manifold"
-        )
+        union = _union_of_pieces(tuple(link.collision_meshes)).copy()
         union.density = link.mass_kg / union.volume
         np.testing.assert_allclose(link.com, union.center_mass, atol=1e-6, err_msg=name)
         R = rot_rpy(link.inertial_rpy)
@@ -681,3 +689,29 @@ def test_panda_description_agrees_with_panda_spec():
     # the same eigengrasp direction as panda_spec, up to the sign convention
     np.testing.assert_allclose(np.abs(basis), np.abs(spec.eigengrasps))
     assert hand.desc["mount"]["rpy"][2] == pytest.approx(-math.pi / 4)
+
+
+def test_barrett_collision_pieces_cover_the_visual_meshes():
+    """Every visual vertex lies in (within 1 mm of) one of its link's convex collision pieces,
+    so both engines collide where the hand is drawn; and every piece is convex as shipped."""
+    import trimesh
+    from scipy.spatial import ConvexHull
+
+    hand = load_hand("barrett")
+    root = ET.parse(hand.urdf_path).getroot()
+    checked = set()
+    for link in root.findall("link"):
+        visual = link.find("visual/geometry/mesh").get("filename")
+        if visual in checked:  # the three fingers share their meshes
+            continue
+        checked.add(visual)
+        V = trimesh.load(hand.urdf_path.parent / visual, force="mesh", process=False).vertices
+        outside = np.full(len(V), np.inf)
+        for path in hand.links[link.get("name")].collision_meshes:
+            piece = trimesh.load(path, force="mesh", process=False)
+            hull = ConvexHull(piece.vertices)
+            assert len(hull.vertices) <= len(piece.vertices)
+            assert piece.volume == pytest.approx(hull.volume, rel=1e-3), path.name
+            signed = V @ hull.equations[:, :3].T + hull.equations[:, 3]
+            outside = np.minimum(outside, signed.max(axis=1))
+        assert outside.max() <= 1e-3, (link.get("name"), outside.max())
