@@ -457,11 +457,22 @@ def test_fingers_are_chains_hanging_off_the_palm(hand):
 
 
 def test_numpy_fk_reproduces_a_joint_by_hand():
-    """The reference FK itself: the Panda's left finger slides +y by q in the hand frame."""
+    """The reference FK itself, against positions worked out by hand from the URDFs."""
     panda = load_hand("panda")
     T = fk_numpy(panda, np.array([0.03, 0.03]))
     np.testing.assert_allclose(T["panda_leftfinger"][:3, 3], [0.0, 0.03, 0.0584], atol=1e-12)
     np.testing.assert_allclose(T["panda_rightfinger"][:3, 3], [0.0, -0.03, 0.0584], atol=1e-12)
+    # The BarrettHand's F3: its proximal joint sits at (0, -50, 75.4) mm with rpy (pi/2, 0, pi/2)
+    # (URDF's 1.5708), so the distal joint (-69.936, 3, 0) mm along the link lies flat outward at
+    # q = 0 and straight up (towards the approach, +z) at q = pi/2 about the joint's -z axis.
+    barrett = load_hand("barrett")
+    distal = barrett.joint_names.index("bh_j33_joint")
+    for q32, expected in ((0.0, [0.0, -0.119936, 0.0784]), (math.pi / 2, [0.0, -0.047, 0.145336])):
+        q = np.zeros(len(barrett.joint_names))
+        q[barrett.joint_names.index("bh_j32_joint")] = q32
+        q[distal] = q32 / 3
+        p33 = fk_numpy(barrett, q)["bh_finger_33_link"][:3, 3]
+        np.testing.assert_allclose(p33, expected, atol=2e-5)  # 1.5708 vs pi/2: < 20 um here
 
 
 def test_forward_kinematics_agree_between_numpy_pybullet_and_mujoco(hand, tmp_path):
