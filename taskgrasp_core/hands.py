@@ -528,12 +528,18 @@ def hand_points_world(
 ) -> Float:
     """Every collision surface point of the hand at posture ``q`` (D,) for the TCP at
     ``T_world_gripper``, in the world frame (M, 3)."""
+    return _posed(spec, q, T_world_gripper, spacing_m, "points")
+
+
+def _posed(spec: GripperSpec, q: Any, T_world_gripper: Any, spacing_m: float, which: str) -> Float:
+    """One kind of per-link point set (``points`` or ``hull_vertices`` of
+    :class:`LinkGeometry`) of the hand at posture ``q``, in the world frame."""
     T_world_hand = np.asarray(T_world_gripper, dtype=np.float64) @ np.linalg.inv(spec.T_hand_tcp)
     poses = link_poses(spec, np.asarray(q, dtype=np.float64)[None])
     out = []
     for link, geom in link_geometry(spec, spacing_m).items():
         T = T_world_hand @ poses[link][0]
-        out.append(geom.points @ T[:3, :3].T + T[:3, 3])
+        out.append(getattr(geom, which) @ T[:3, :3].T + T[:3, 3])
     return np.concatenate(out) if out else np.zeros((0, 3))
 
 
@@ -541,10 +547,4 @@ def hand_hull_vertices_world(spec: GripperSpec, q: Any, T_world_gripper: Any) ->
     """The convex hull vertices of every collision piece of the hand at posture ``q`` (D,)
     for the TCP at ``T_world_gripper``, world frame (M, 3): enough for any extreme (such as
     the hand's lowest point), and far fewer than :func:`hand_points_world`."""
-    T_world_hand = np.asarray(T_world_gripper, dtype=np.float64) @ np.linalg.inv(spec.T_hand_tcp)
-    poses = link_poses(spec, np.asarray(q, dtype=np.float64)[None])
-    out = []
-    for link, geom in link_geometry(spec).items():
-        T = T_world_hand @ poses[link][0]
-        out.append(geom.hull_vertices @ T[:3, :3].T + T[:3, 3])
-    return np.concatenate(out) if out else np.zeros((0, 3))
+    return _posed(spec, q, T_world_gripper, 0.003, "hull_vertices")

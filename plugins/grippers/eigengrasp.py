@@ -9,7 +9,8 @@ with the most contacts. A candidate is rejected when any link starts inside the 
 than two fingers touch the object with a contact link (``no contact``).
 
 Everything is in the hand (root link) frame; each closing is computed for all steps of the
-eigengrasp at once (batched forward kinematics, one KD-tree query per finger), then bisected
+eigengrasp at once (batched forward kinematics, one lookup of every finger point in a voxel
+band of the cloud), then bisected
 to ``contact_band_m / 2`` around the first touching step.
 """
 
@@ -122,12 +123,6 @@ class EigengraspHand:
             raise ConfigError(
                 f"gripper.description: {description!r} is neither a hand description file nor "
                 f"a shipped hand ({', '.join(shipped)})"
-            )
-        if contact_band_m <= 0 or close_steps < 2 or bisections < 0 or point_spacing_m <= 0:
-            raise ConfigError(
-                "gripper: need contact_band_m > 0, close_steps >= 2, bisections >= 0 and "
-                f"point_spacing_m > 0; got {contact_band_m}, {close_steps}, {bisections}, "
-                f"{point_spacing_m}"
             )
         spec = load_hand(path)
         if max_force_n is not None:
@@ -262,16 +257,15 @@ class EigengraspHand:
             self.last_rejection = "no contact"
             return None
         pts, normals = p_hand[near], cloud.normals_world[near]
-        tree = cKDTree(pts)
+        self._tree: cKDTree | None = None  # built when a candidate gets to its contacts
         if self._grid is None or self._grid[0] is not cloud:
             self._grid = (cloud, BandGrid(cloud.points_world, self.contact_band_m))
         self._band = self._grid[1]
         self._T_world_hand = T_world_hand
-        support_hand = (T_world_hand, support_z_m)
         best: tuple[tuple[int, float], Grasp] | None = None
         reasons: list[str] = []
         for spread in self._spreads():
-            result = self._close_once(spread, pts, normals, tree, support_hand, near, cloud)
+            result = self._close_once(spread, pts, normals, T_world_hand, support_z_m)
             if isinstance(result, str):
                 reasons.append(result)
                 continue
@@ -318,13 +312,10 @@ class EigengraspHand:
         a0: Float,
         pts: Float,
         normals: Float,
-        tree: cKDTree,
-        support_hand: tuple[Float, float],
-        near: NDArray[np.int64],
-        cloud: SurfaceCloud,
+        T_world_hand: Float,
+        support_z_m: float,
     ) -> Grasp | str:
         spec = self.spec
-        T_world_hand, support_z_m = support_hand
         ci = spec.close_eigengrasp
         lo, hi = spec.amplitude_range[ci]
         # The pre-shape: the most open one in ``preshape_values`` that is clear of the cloud
@@ -346,7 +337,7 @@ class EigengraspHand:
         # Coarse pass: every finger at every step, from one batched forward kinematics.
         a = np.repeat(a0[None], len(steps), axis=0)
         a[:, ci] = steps
-        touch, _ = self._touching(spec.posture(a), tree)  # (S, F)
+        touch, _ = self._touching(spec.posture(a))  # (S, F)
         free = np.full(len(fingers), np.nan)
         hit = np.full(len(fingers), np.nan)
         for f in range(len(fingers)):
@@ -361,20 +352,20 @@ class EigengraspHand:
             if not np.any(touching):
                 break
             mid = np.where(touching, 0.5 * (free + hit), hi)
-            t, _ = self._touching(self._mixed(a0, mid)[None], tree)
+            t, _ = self._touching(self._mixed(a0, mid)[None])
             t = t[0]
             hit = np.where(touching & t, mid, hit)
             free = np.where(touching & ~t, mid, free)
         stop = np.where(touching, hit, hi)  # a finger that touches nothing closes fully
         q_final = self._mixed(a0, stop)
-        _, nearest_link = self._touching(q_final[None], tree)
+        _, nearest_link = self._touching(q_final[None])
         q_press = self._mixed(a0, np.minimum(hi, stop + 0.02 * (hi - lo)))
         contacts, contact_normals, directions, links, names = [], [], [], [], []
         for f, finger in enumerate(fingers):
             link = nearest_link[0][f]
             if not touching[f] or link is None or link not in finger.contact_links:
                 continue  # no contact, or stopped by a link that cannot hold (a knuckle's back)
-            contact = self._contact(link, q_final, q_press, pts, normals, tree)
+            contact = self._contact(link, q_final, q_press, pts, normals)
             if contact is None:
                 continue
             c_hand, n_world, d_hand = contact
@@ -449,9 +440,7 @@ class EigengraspHand:
             q[joints] = per_finger[f, joints]
         return spec.follow_mimics(q)
 
-    def _touching(
-        self, q: Float, tree: cKDTree
-    ) -> tuple[NDArray[np.bool_], list[list[str | None]]]:
+    def _touching(self, q: Float) -> tuple[NDArray[np.bool_], list[list[str | None]]]:
         """For postures ``q`` (B, D): whether each finger (B, F) has a link within the band of
         the cloud, and which of its links comes nearest."""
         spec = self.spec
@@ -485,13 +474,15 @@ class EigengraspHand:
         return touch, nearest
 
     def _contact(
-        self, link: str, q: Float, q_press: Float, pts: Float, normals: Float, tree: cKDTree
+        self, link: str, q: Float, q_press: Float, pts: Float, normals: Float
     ) -> tuple[Float, Float, Float] | None:
         """Contact of ``link`` at posture ``q``: the mean of the cloud points within the band
         (hand frame), their median normal (world) and the link's pressing direction (hand
         frame: the motion of its touching points from ``q`` to ``q_press``)."""
         p = self._points_at(q[None], [link])[link][0]
-        near = tree.query_ball_point(p, self.contact_band_m * 1.5)
+        if self._tree is None:
+            self._tree = cKDTree(pts)
+        near = self._tree.query_ball_point(p, self.contact_band_m * 1.5)
         touching = np.flatnonzero([len(n) > 0 for n in near])
         if len(touching) == 0:
             return None
