@@ -1,0 +1,585 @@
+"""The eigengrasp closing of :mod:`eigengrasp` for many candidate poses at once (issue 10, item 2).
+
+:meth:`EigengraspHand.close_on` is the readable reference: one pose, one spread, one finger
+after the other. :class:`BatchClosing` runs the same algorithm (same pre-shapes, coarse steps,
+bisection, contacts and rejection reasons) on every candidate x spread of a sampler round
+together, and gives the same grasps (``tests/plugins/test_eigengrasp_batch.py`` compares
+them). It is fast because it tests far fewer link points, not because numpy is faster:
+
+- the postures of the pre-shapes and coarse steps are the same for every candidate, so their
+  forward kinematics is computed once per hand;
+- a link's surface points are grouped into chunks of about a centimetre; a chunk whose centre
+  is farther from the cloud than its radius plus the band (one lookup in a coarse grid,
+  :class:`NearGrid`) cannot touch, and its points are not looked up;
+- the coarse pass goes step by step and stops testing a finger at its first touching step
+  (the reference tests all steps and keeps the first);
+- the palm, which the closing does not move, is tested once per candidate.
+
+Shapes: C candidates, S spreads, K = C x S closings, F fingers, D joints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import maximum_filter
+from scipy.spatial import cKDTree
+
+from taskgrasp_core.geometry import invert
+from taskgrasp_core.hands import link_poses
+from taskgrasp_core.types import Grasp, SurfaceCloud
+
+from taskgrasp_plugins.grippers.eigengrasp import grid_lookup
+
+if TYPE_CHECKING:
+    from taskgrasp_plugins.grippers.eigengrasp import BandGrid, EigengraspHand
+
+Float = NDArray[np.float64]
+Int = NDArray[np.int64]
+Bool = NDArray[np.bool_]
+
+CHUNK_M = 0.012  # edge of the link-frame cells that group a link's points into chunks
+NEAR_VOXEL_M = 0.004  # voxel of the coarse grid of :class:`NearGrid`
+
+
+def _apply(T: Float, points: Float) -> Float:
+    """``points`` (M, 3) moved by each of the poses ``T`` (n, 4, 4): (n, M, 3), as one
+    matrix product (a batched 3 x 3 product per point is several times slower)."""
+    n = len(T)
+    R = T[:, :3, :3].transpose(2, 0, 1).reshape(3, 3 * n)  # columns: R_n^T stacked
+    return (points @ R).reshape(len(points), n, 3).transpose(1, 0, 2) + T[:, None, :3, 3]
+
+
+def _apply_mn(T: Float, points: Float) -> Float:
+    """The rotations of :func:`_apply` only, laid out (M, n, 3): gathering a few of the
+    products from this layout avoids copying all of them."""
+    n = len(T)
+    R = T[:, :3, :3].transpose(2, 0, 1).reshape(3, 3 * n)
+    return (points @ R).reshape(len(points), n, 3)
+
+
+@dataclass(frozen=True)
+class LinkChunks:
+    """A link's planning points grouped into chunks (link frame).
+
+    Attributes:
+        points: (M, 3) the link's points, sorted by chunk.
+        chunk_of: (M,) chunk index of each point.
+        centres: (Q, 3) chunk centres (the mean of their points).
+        radii: (Q,) largest distance of a chunk's point from its centre.
+    """
+
+    points: Float
+    chunk_of: Int
+    centres: Float
+    radii: Float
+
+    @classmethod
+    def of(cls, points: Float, cell_m: float = CHUNK_M) -> LinkChunks:
+        """Chunks of ``points`` (M, 3): one per occupied cell of edge ``cell_m``."""
+        keys = np.floor(points / cell_m).astype(np.int64)
+        _, chunk_of = np.unique(keys, axis=0, return_inverse=True)
+        chunk_of = chunk_of.reshape(-1)
+        order = np.argsort(chunk_of, kind="stable")
+        points, chunk_of = points[order], chunk_of[order]
+        n = int(chunk_of.max()) + 1 if len(chunk_of) else 0
+        counts = np.bincount(chunk_of, minlength=n)
+        centres = np.stack(
+            [np.bincount(chunk_of, weights=points[:, i], minlength=n) for i in range(3)], axis=1
+        ) / np.maximum(counts, 1)[:, None]
+        d = np.linalg.norm(points - centres[chunk_of], axis=1)
+        radii = np.zeros(n)
+        np.maximum.at(radii, chunk_of, d)
+        return cls(points, chunk_of.astype(np.int64), centres, radii)
+
+
+class NearGrid:
+    """Coarse voxels within ``reach_m`` (or a little more) of a cloud: a chunk whose centre
+    lies outside them has no point within ``reach_m - radius`` of the cloud.
+
+    Built by a box dilation of the occupied coarse voxels (three 1-D maximum filters), so it
+    errs toward "near" (corners of the box reach sqrt(3) further), never toward "far".
+
+    Args:
+        points_world: (N, 3) cloud points.
+        reach_m: the distance a chunk centre must be within to count as near.
+        voxel_m: coarse voxel edge.
+    """
+
+    def __init__(self, points_world: Float, reach_m: float, voxel_m: float = NEAR_VOXEL_M):
+        self.voxel_m = voxel_m
+        # |c - p| <= reach on each axis puts their voxels at most floor(reach / h) + 1 apart.
+        k = int(np.floor(reach_m / voxel_m)) + 1
+        self.origin = points_world.min(axis=0) - (k + 1) * voxel_m
+        idx = np.floor((points_world - self.origin) / voxel_m).astype(np.int64)
+        shape = idx.max(axis=0) + k + 2
+        occ = np.zeros(tuple(int(v) for v in shape), dtype=bool)
+        occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+        self.mask = maximum_filter(occ, size=2 * k + 1, mode="constant", cval=False)
+        self._padded = np.pad(self.mask, 1)
+
+    def near(self, points_world: Float) -> Bool:
+        """Mask of ``points_world`` (..., 3) in a near voxel (outside the grid: far)."""
+        return grid_lookup(self._padded, self.origin, self.voxel_m, points_world)
+
+
+@dataclass
+class _CloudData:
+    cloud: SurfaceCloud
+    band: BandGrid
+    near: NearGrid
+    tree: cKDTree
+
+
+@dataclass
+class _Closings:
+    """What the batched closing knows about n closings once every finger has stopped."""
+
+    T_wh: Float  # (n, 4, 4) hand poses
+    T_final: Float  # (n, L, 4, 4) world link poses at the final posture
+    T_press: Float  # (n, L, 4, 4) the same, pressed a little further
+    nearest: Int  # (n, F) index of each finger's nearest link (-1: none)
+    holds: Bool  # (n, F) the finger touches with one of its contact links
+    stop: Float  # (n, F) closing amplitude where each finger stopped
+    touching: Bool  # (n, F) the finger touched something
+    a0: Float  # (n, E) the pre-shape's amplitudes
+    q_final: Float  # (n, D)
+    q_start: Float  # (n, D) the pre-shape's posture
+    low: Bool  # (n,) the closed hand reaches below the support
+
+
+class BatchClosing:
+    """:meth:`EigengraspHand.close_on` for many poses: :meth:`close_many`.
+
+    Args:
+        hand: the hand whose settings and geometry it uses.
+    """
+
+    def __init__(self, hand: EigengraspHand) -> None:
+        self.hand = hand
+        spec = hand.spec
+        self.spec = spec
+        self.links = list(hand.geometry)  # every link with geometry, in a fixed order
+        self.link_index = {name: i for i, name in enumerate(self.links)}
+        self.chunks = {name: LinkChunks.of(hand.geometry[name].points) for name in self.links}
+        r_max = max(float(c.radii.max()) for c in self.chunks.values() if len(c.radii))
+        self.max_chunk_radius = r_max
+        self.fingers = spec.fingers
+        self.finger_links = [
+            [link for link in f.links if link in self.link_index] for f in self.fingers
+        ]
+        self.moving = hand._moving
+        self.finger_ids = [[self.link_index[x] for x in fl] for fl in self.finger_links]
+        self.contact_ids = [
+            [self.link_index[x] for x in f.contact_links if x in self.link_index]
+            for f in self.fingers
+        ]
+        self.spreads = np.array(hand._spreads())  # (S, E)
+        ci = spec.close_eigengrasp
+        self.ci = ci
+        self.lo, self.hi = (float(v) for v in spec.amplitude_range[ci])
+        self.pre = np.array(
+            [self.lo + f * (self.hi - self.lo) for f in hand.preshape_values]
+        )  # (P,) closing amplitudes of the pre-shapes
+        # The postures every candidate shares: each spread x pre-shape, and its coarse steps.
+        n_s, n_p, n_steps = len(self.spreads), len(self.pre), hand.close_steps
+        a = np.repeat(self.spreads[:, None, None, :], n_p, axis=1)
+        a = np.repeat(a, n_steps, axis=2).copy()  # (S, P, T, E)
+        self.steps = np.stack([np.linspace(p, self.hi, n_steps) for p in self.pre])  # (P, T)
+        a[..., ci] = self.steps[None]
+        a0 = a[:, :, 0].copy()
+        a0[..., ci] = self.pre[None]
+        self.a0 = a0  # (S, P, E)
+        self.q0 = spec.posture(a0)  # (S, P, D)
+        q_steps = spec.posture(a.reshape(-1, a.shape[-1]))
+        self.step_poses = self._stack(link_poses(spec, q_steps), (n_s, n_p, n_steps))
+        self.pre_poses = self._stack(link_poses(spec, self.q0.reshape(-1, len(spec.joints))), (n_s, n_p))
+        self._data: _CloudData | None = None
+        self.T_tcp_hand = invert(spec.T_hand_tcp)
+
+    def _stack(self, poses: dict[str, Float], shape: tuple[int, ...]) -> Float:
+        """``{link: (B, 4, 4)}`` as one array (*shape, L, 4, 4) in ``self.links`` order."""
+        out = np.stack([poses[name] for name in self.links], axis=1)
+        return out.reshape(*shape, len(self.links), 4, 4)
+
+    # -- per cloud ---------------------------------------------------------------------------
+
+    def cloud_data(self, cloud: SurfaceCloud) -> _CloudData:
+        """Band grid, near grid and KD-tree of ``cloud`` (built once per cloud)."""
+        hand = self.hand
+        if self._data is None or self._data.cloud is not cloud:
+            if hand._grid is None or hand._grid[0] is not cloud:
+                from taskgrasp_plugins.grippers.eigengrasp import BandGrid
+
+                hand._grid = (cloud, BandGrid(cloud.points_world, hand.contact_band_m))
+            band = hand._grid[1]
+            # The farthest a point the band grid flags (or a contact query reaches) can lie
+            # from its cloud point: the dilation radius plus a voxel diagonal.
+            r = int(np.ceil(hand.contact_band_m / band.voxel_m))
+            slack = max((r + np.sqrt(3.0)) * band.voxel_m, 1.5 * hand.contact_band_m)
+            near = NearGrid(cloud.points_world, self.max_chunk_radius + slack + 1e-6)
+            self._data = _CloudData(cloud, band, near, cKDTree(cloud.points_world))
+        return self._data
+
+    # -- the primitive: link points in the band ----------------------------------------------
+
+    def link_hits(self, link: str, T_world_link: Float) -> Int:
+        """How many of ``link``'s points lie in the cloud's band, for each of the poses
+        ``T_world_link`` (n, 4, 4); the same counts as looking every point up."""
+        assert self._data is not None
+        n = len(T_world_link)
+        ch = self.chunks[link]
+        if n == 0 or len(ch.points) == 0:
+            return np.zeros(n, dtype=np.int64)
+        centres = _apply(T_world_link, ch.centres)  # (n, Q, 3)
+        near = self._data.near.near(centres)  # (n, Q)
+        jj, mm = np.nonzero(near[:, ch.chunk_of])
+        if len(jj) == 0:
+            return np.zeros(n, dtype=np.int64)
+        # Every point in one matrix product, then only the near ones looked up.
+        p = _apply_mn(T_world_link, ch.points)[mm, jj] + T_world_link[jj, :3, 3]
+        hit = self._data.band.touches(p)
+        return np.bincount(jj[hit], minlength=n)
+
+    # -- closing -----------------------------------------------------------------------------
+
+    def close_many(
+        self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
+    ) -> tuple[list[Grasp | None], list[str]]:
+        """Close from the pre-shape at each of ``T_world_gripper`` (C, 4, 4): per pose the
+        grasp or None, and the reason ("" for a grasp), as ``close_on`` gives them."""
+        hand, spec = self.hand, self.spec
+        Tg = np.asarray(T_world_gripper, dtype=np.float64).reshape(-1, 4, 4)
+        n_c, n_s = len(Tg), len(self.spreads)
+        data = self.cloud_data(cloud)
+        T_wh = Tg @ self.T_tcp_hand  # (C, 4, 4)
+        grasps: list[Grasp | None] = [None] * n_c
+        reasons = ["no contact"] * n_c
+        if n_c == 0:
+            return grasps, reasons
+        # Fewer than two cloud points within the hand's reach: nothing to touch.
+        n_near = data.tree.query_ball_point(T_wh[:, :3, 3], hand._reach_m, return_length=True)
+        live = np.flatnonzero(np.asarray(n_near) >= 2)
+        if len(live) == 0:
+            return grasps, reasons
+        # Closings: every live candidate x spread.
+        kc = np.repeat(live, n_s)  # candidate of each closing
+        ks = np.tile(np.arange(n_s), len(live))  # spread of each closing
+        kp, why = self._preshapes(T_wh, kc, ks, support_z_m, cloud)
+        done = np.flatnonzero(kp >= 0)
+        b = self._close(T_wh, kc[done], ks[done], kp[done], support_z_m)
+        # Per closing: a reason, or (key, contacts) of a closing that holds; a closing that
+        # holds but reaches below the support is "support" with two contacts, "no contact"
+        # without: its contacts are worked out only if the candidate's reason needs them.
+        results: list[str | tuple[tuple[int, float], int, list]] = list(why)
+        deferred: dict[int, int] = {}
+        for j, k in enumerate(done):
+            if b.holds[j].sum() < 2:
+                results[k] = "no contact"
+            elif b.low[j]:
+                results[k] = "support?"
+                deferred[int(k)] = j
+            else:
+                contacts = self._contacts(b, j)
+                if len(contacts) < 2:
+                    results[k] = "no contact"
+                    continue
+                d = np.array([c[2] for c in contacts])
+                nrm = np.array([c[1] for c in contacts])
+                press = -np.einsum("ij,ij->i", d, nrm)
+                # More contacts first, then fingers that press straight into the surface.
+                results[k] = ((len(contacts), float(press.mean())), j, contacts)
+        for i, c in enumerate(live):
+            best = None
+            found: list[str] = []
+            for s in range(n_s):
+                r = results[i * n_s + s]
+                if isinstance(r, str):
+                    found.append(r)
+                elif best is None or r[0] > best[0]:
+                    best = r
+            if best is not None:
+                grasps[c], reasons[c] = self._grasp(b, best[1], best[2]), ""
+                continue
+            # The most telling reason: a collision or support hit before a missing contact.
+            if "collision" in found or "support" in found:
+                reasons[c] = "collision" if "collision" in found else "support"
+                continue
+            for s in range(n_s):
+                k = i * n_s + s
+                if results[k] == "support?":
+                    enough = len(self._contacts(b, deferred[k])) >= 2
+                    if enough:
+                        reasons[c] = "support"
+                        break
+            else:
+                reasons[c] = "no contact"
+        return grasps, reasons
+
+    def _preshapes(
+        self, T_wh: Float, kc: Int, ks: Int, support_z_m: float, cloud: SurfaceCloud
+    ) -> tuple[Int, list[str]]:
+        """Per closing, the first pre-shape clear of the support and the cloud (-1 if none)
+        and, for those, the first pre-shape's reason."""
+        n_k, n_p = len(kc), len(self.pre)
+        chosen = np.full(n_k, -1, dtype=np.int64)
+        why = [""] * n_k
+        palm_blocked: dict[int, bool] = {}
+        todo = np.arange(n_k)
+        for p in range(n_p):
+            if len(todo) == 0:
+                break
+            T = T_wh[kc[todo]][:, None] @ self.pre_poses[ks[todo], p]  # (n, L, 4, 4)
+            reason = np.full(len(todo), "", dtype=object)
+            low = self._lowest_z(T) < support_z_m
+            reason[low] = "support"
+            rest = np.flatnonzero(~low)
+            hit = np.zeros(len(rest), dtype=bool)
+            for li, link in enumerate(self.links):
+                sub = np.flatnonzero(~hit)
+                if len(sub) == 0:
+                    break
+                hit[sub] |= self.link_hits(link, T[rest[sub], li]) > 0
+            reason[rest[hit]] = "collision"
+            for j in rest[~hit]:  # the palm swallowing a thin part: per candidate, once
+                c = int(kc[todo[j]])
+                if c not in palm_blocked:
+                    palm_blocked[c] = self._palm_inside(T_wh[c], cloud)
+                if palm_blocked[c]:
+                    reason[j] = "collision"
+            clear = reason == ""
+            chosen[todo[clear]] = p
+            for j in np.flatnonzero(~clear):
+                if not why[todo[j]]:
+                    why[todo[j]] = str(reason[j])
+            todo = todo[~clear]
+        return chosen, why
+
+    def _lowest_z(self, T_world_link: Float) -> Float:
+        """Lowest world z of the hand for link poses (n, L, 4, 4)."""
+        z = np.full(len(T_world_link), np.inf)
+        for li, link in enumerate(self.links):
+            hv = self.hand.geometry[link].hull_vertices
+            T = T_world_link[:, li]
+            z = np.minimum(z, (T[:, 2, :3] @ hv.T).min(axis=1) + T[:, 2, 3])
+        return z
+
+    def _palm_inside(self, T_world_hand: Float, cloud: SurfaceCloud) -> bool:
+        """Whether a cloud point lies inside a palm link (the reference's last pre-shape test;
+        the palm does not move, so it holds for every pre-shape of the candidate)."""
+        assert self._data is not None
+        hand = self.hand
+        poses = self.pre_poses[0, 0]
+        for link in self.spec.palm_links:
+            geom = hand.geometry.get(link)
+            if geom is None:
+                continue
+            T = T_world_hand @ poses[self.link_index[link]]
+            centre = T[:3, :3] @ geom.center + T[:3, 3]
+            # The reference looks only at points within the hand's reach of its origin.
+            close = np.asarray(self._data.tree.query_ball_point(centre, geom.radius), dtype=np.int64)
+            pts = cloud.points_world[close]
+            keep = np.linalg.norm(pts - T_world_hand[:3, 3], axis=1) <= hand._reach_m
+            close = close[keep]
+            if len(close) and np.any(
+                geom.inside(
+                    (cloud.points_world[close] - T[:3, 3]) @ T[:3, :3], -hand.collision_margin_m
+                )
+            ):
+                return True
+        return False
+
+    def _mixed(self, a0: Float, close: Float) -> Float:
+        """Joint vectors (n, D) with finger f's closing joints at amplitude ``close[:, f]``
+        and the other eigengrasps at ``a0`` (n, E)."""
+        spec, hand = self.spec, self.hand
+        n, n_f = close.shape
+        a = np.repeat(a0[:, None], n_f, axis=1)
+        a[..., self.ci] = close
+        per_finger = spec.posture(a)  # (n, F, D)
+        q = spec.posture(a0).copy()
+        for f, finger in enumerate(self.fingers):
+            joints = hand._closing[finger.name]
+            q[:, joints] = per_finger[:, f][:, joints]
+        return spec.follow_mimics(q)
+
+    def _counts(self, T_wh: Float, poses: Float, link_ids: list[int]) -> Int:
+        """Band counts (n, len(link_ids)) of links ``link_ids`` for hand poses ``T_wh``
+        (n, 4, 4) and link poses ``poses`` (n, L, 4, 4) in the hand frame."""
+        out = np.zeros((len(T_wh), len(link_ids)), dtype=np.int64)
+        for j, li in enumerate(link_ids):
+            out[:, j] = self.link_hits(self.links[li], T_wh @ poses[:, li])
+        return out
+
+    def _close(self, T_wh_c: Float, kc: Int, ks: Int, kp: Int, support_z_m: float) -> _Closings:
+        """The coarse pass, the bisection and the contacts of closings with a pre-shape."""
+        hand = self.hand
+        n, n_f = len(kc), len(self.fingers)
+        T_wh = T_wh_c[kc]  # (n, 4, 4)
+        steps = self.steps[kp]  # (n, T)
+        lo, hi = self.pre[kp], self.hi
+        a0 = self.a0[ks, kp]  # (n, E)
+        static_ids = [
+            [self.link_index[x] for x in fl if x not in self.moving] for fl in self.finger_links
+        ]
+        moving_ids = [
+            [self.link_index[x] for x in fl if x in self.moving] for fl in self.finger_links
+        ]
+        # Coarse pass, step by step; a finger is tested until its first touching step. Links
+        # the closing does not move are tested once, at the first step (as the reference).
+        first = np.full((n, n_f), -1, dtype=np.int64)
+        static_hit = np.zeros((n, n_f), dtype=bool)
+        all_rows = np.arange(n)
+        for f in range(n_f):
+            if static_ids[f]:
+                poses = self.step_poses[ks, kp, 0]
+                static_hit[:, f] = (self._counts(T_wh, poses, static_ids[f]) > 0).any(axis=1)
+        first[static_hit] = 0
+        for t in range(steps.shape[1]):
+            for f in range(n_f):
+                rows = all_rows[first[:, f] < 0]
+                if len(rows) == 0 or not moving_ids[f]:
+                    continue
+                poses = self.step_poses[ks[rows], kp[rows], t]  # (r, L, 4, 4)
+                touching = np.zeros(len(rows), dtype=bool)
+                for li in moving_ids[f]:
+                    sub = np.flatnonzero(~touching)
+                    if len(sub) == 0:
+                        break
+                    T = T_wh[rows[sub]] @ poses[sub, li]
+                    touching[sub] |= self.link_hits(self.links[li], T) > 0
+                first[rows[touching], f] = t
+        touching = first >= 0
+        hit = np.where(touching, np.take_along_axis(steps, np.maximum(first, 0), axis=1), np.nan)
+        free = np.where(
+            touching, np.take_along_axis(steps, np.maximum(first - 1, 0), axis=1), np.nan
+        )
+        # Bisection of every touching finger of every closing at once.
+        for _ in range(hand.bisections):
+            rows = np.flatnonzero(touching.any(axis=1))
+            if len(rows) == 0:
+                break
+            mid = np.where(touching[rows], 0.5 * (free[rows] + hit[rows]), hi)
+            poses = self._link_poses(self._mixed(a0[rows], mid))
+            t_now = static_hit[rows].copy()
+            for f in range(n_f):
+                sel = np.flatnonzero(touching[rows, f] & ~t_now[:, f])
+                if len(sel) and moving_ids[f]:
+                    counts = self._counts(T_wh[rows[sel]], poses[sel], moving_ids[f])
+                    t_now[sel, f] |= (counts > 0).any(axis=1)
+            m = touching[rows]
+            hit[rows] = np.where(m & t_now, mid, hit[rows])
+            free[rows] = np.where(m & ~t_now, mid, free[rows])
+        stop = np.where(touching, hit, hi)  # a finger that touches nothing closes fully
+        q_final = self._mixed(a0, stop)
+        q_press = self._mixed(a0, np.minimum(hi, stop + 0.02 * (hi - lo)[:, None]))
+        poses_final = self._link_poses(q_final)
+        T_final = T_wh[:, None] @ poses_final  # (n, L, 4, 4) world
+        low = self._lowest_z(T_final) < support_z_m
+        # The link of each finger with the most points in the band (first on a tie).
+        nearest = np.full((n, n_f), -1, dtype=np.int64)
+        for f in range(n_f):
+            ids = self.finger_ids[f]
+            rows = np.flatnonzero(touching[:, f])
+            if not ids or len(rows) == 0:
+                continue
+            counts = self._counts(T_wh[rows], poses_final[rows], ids)
+            best = counts.argmax(axis=1)
+            ok = counts[np.arange(len(rows)), best] > 0
+            nearest[rows[ok], f] = np.asarray(ids)[best[ok]]
+        holds = np.zeros((n, n_f), dtype=bool)
+        for f in range(n_f):
+            for li in self.contact_ids[f]:
+                holds[:, f] |= nearest[:, f] == li
+        poses_press = self._link_poses(q_press)
+        batch = _Closings(T_wh, T_final, T_wh[:, None] @ poses_press, nearest, touching & holds,
+                          stop, touching, a0, q_final, self.q0[ks, kp], low)
+        return batch
+
+    def _contacts(self, b: _Closings, k: int) -> list[tuple[Float, Float, Float, str, str]]:
+        """Contacts (point, normal, pressing direction, link, finger) of closing ``k``."""
+        out = []
+        for f in np.flatnonzero(b.holds[k]):
+            li = int(b.nearest[k, f])
+            contact = self._contact(self.links[li], b.T_final[k, li], b.T_press[k, li])
+            if contact is not None:
+                out.append((*contact, self.links[li], self.fingers[f].name))
+        return out
+
+    def _grasp(self, b: _Closings, k: int, contacts: list) -> Grasp:
+        """The grasp of closing ``k`` with its ``contacts``."""
+        a_final = b.a0[k].copy()
+        a_final[self.ci] = float(np.mean(b.stop[k, b.touching[k]]))  # fingers stop apart
+        return Grasp(
+            T_world_gripper=b.T_wh[k] @ self.spec.T_hand_tcp,
+            amplitudes=a_final,
+            joint_positions=b.q_final[k],
+            contacts_world=np.array([c[0] for c in contacts]),
+            contact_normals_world=np.array([c[1] for c in contacts]),
+            finger_directions_world=np.array([c[2] for c in contacts]),
+            contact_links=tuple(c[3] for c in contacts),
+            contact_fingers=tuple(c[4] for c in contacts),
+            pregrasp_amplitudes=b.a0[k],
+            pregrasp_joint_positions=b.q_start[k],
+        )
+
+    def _link_poses(self, q: Float) -> Float:
+        """Link poses (n, L, 4, 4) in the hand frame for joint vectors ``q`` (n, D)."""
+        return self._stack(link_poses(self.spec, q), (len(q),))
+
+    def _nearest_link(self, T_world_link: Float, f: int, static_touch: bool) -> str | None:
+        """The finger's link with the most points in the band at the final posture (the
+        first in the finger's order on a tie), None if none touches."""
+        best, best_d = None, np.inf
+        for link in self.finger_links[f]:
+            li = self.link_index[link]
+            count = int(self.link_hits(link, T_world_link[li][None])[0])
+            d = -count if count > 0 else np.inf
+            if d < best_d:
+                best, best_d = link, d
+        return best
+
+    def _contact(
+        self, link: str, T_world_link: Float, T_world_link_press: Float
+    ) -> tuple[Float, Float, Float] | None:
+        """The reference's contact of ``link`` (world frame): the mean of the cloud points
+        within 1.5 bands of its points, their median normal, and the motion of its touching
+        points toward the pressed posture."""
+        assert self._data is not None
+        cloud = self._data.cloud
+        ch = self.chunks[link]
+        R, t = T_world_link[:3, :3], T_world_link[:3, 3]
+        near = self._data.near.near(ch.centres @ R.T + t)
+        sel = np.flatnonzero(near[ch.chunk_of])
+        if len(sel) == 0:
+            return None
+        p = ch.points[sel] @ R.T + t
+        radius = self.hand.contact_band_m * 1.5
+        # The nearest neighbour says which points have any within the radius (one vectorised
+        # query); only those ask for all of theirs.
+        d, _ = self._data.tree.query(p, distance_upper_bound=radius * (1 + 1e-9))
+        touching = np.flatnonzero(np.isfinite(d))
+        nb = self._data.tree.query_ball_point(p[touching], radius)
+        keep = [i for i, x in enumerate(nb) if len(x) > 0]
+        touching = touching[keep]
+        if len(touching) == 0:
+            return None
+        idx = np.unique(np.concatenate([np.asarray(nb[i], dtype=np.int64) for i in keep]))
+        c = cloud.points_world[idx].mean(axis=0)
+        nrm = np.median(cloud.normals_world[idx], axis=0)
+        n_norm = np.linalg.norm(nrm)
+        if n_norm < 1e-9:
+            return None
+        R2, t2 = T_world_link_press[:3, :3], T_world_link_press[:3, 3]
+        p2 = ch.points[sel[touching]] @ R2.T + t2
+        motion = (p2 - p[touching]).mean(axis=0)
+        m_norm = np.linalg.norm(motion)
+        if m_norm < 1e-9:
+            motion = c - p[touching].mean(axis=0)
+            m_norm = np.linalg.norm(motion)
+            if m_norm < 1e-9:
+                return None
+        return c, nrm / n_norm, motion / m_norm
