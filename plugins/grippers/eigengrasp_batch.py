@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from scipy.ndimage import maximum_filter
 from scipy.spatial import cKDTree
 
-from taskgrasp_core.geometry import invert
+from taskgrasp_core.geometry import invert, transform_points
 from taskgrasp_core.hands import link_poses
 from taskgrasp_core.types import Grasp, SurfaceCloud
 
@@ -70,12 +70,14 @@ class LinkChunks:
         chunk_of: (M,) chunk index of each point.
         centres: (Q, 3) chunk centres (the mean of their points).
         radii: (Q,) largest distance of a chunk's point from its centre.
+        order: (M,) index of each point in the link's own order.
     """
 
     points: Float
     chunk_of: Int
     centres: Float
     radii: Float
+    order: Int
 
     @classmethod
     def of(cls, points: Float, cell_m: float = CHUNK_M) -> LinkChunks:
@@ -93,7 +95,7 @@ class LinkChunks:
         d = np.linalg.norm(points - centres[chunk_of], axis=1)
         radii = np.zeros(n)
         np.maximum.at(radii, chunk_of, d)
-        return cls(points, chunk_of.astype(np.int64), centres, radii)
+        return cls(points, chunk_of.astype(np.int64), centres, radii, order.astype(np.int64))
 
 
 class NearGrid:
@@ -140,7 +142,8 @@ class _Closings:
 
     T_wh: Float  # (n, 4, 4) hand poses
     T_final: Float  # (n, L, 4, 4) world link poses at the final posture
-    T_press: Float  # (n, L, 4, 4) the same, pressed a little further
+    poses_final: Float  # (n, L, 4, 4) the same in the hand frame
+    poses_press: Float  # (n, L, 4, 4) hand frame, pressed a little further
     nearest: Int  # (n, F) index of each finger's nearest link (-1: none)
     holds: Bool  # (n, F) the finger touches with one of its contact links
     stop: Float  # (n, F) closing amplitude where each finger stopped
@@ -495,7 +498,7 @@ class BatchClosing:
             for li in self.contact_ids[f]:
                 holds[:, f] |= nearest[:, f] == li
         poses_press = self._link_poses(q_press)
-        batch = _Closings(T_wh, T_final, T_wh[:, None] @ poses_press, nearest, touching & holds,
+        batch = _Closings(T_wh, T_final, poses_final, poses_press, nearest, touching & holds,
                           stop, touching, a0, q_final, self.q0[ks, kp], low)
         return batch
 
@@ -504,7 +507,9 @@ class BatchClosing:
         out = []
         for f in np.flatnonzero(b.holds[k]):
             li = int(b.nearest[k, f])
-            contact = self._contact(self.links[li], b.T_final[k, li], b.T_press[k, li])
+            contact = self._contact(
+                self.links[li], b.T_wh[k], b.poses_final[k, li], b.poses_press[k, li]
+            )
             if contact is not None:
                 out.append((*contact, self.links[li], self.fingers[f].name))
         return out
@@ -543,43 +548,54 @@ class BatchClosing:
         return best
 
     def _contact(
-        self, link: str, T_world_link: Float, T_world_link_press: Float
+        self, link: str, T_world_hand: Float, T_hand_link: Float, T_hand_link_press: Float
     ) -> tuple[Float, Float, Float] | None:
-        """The reference's contact of ``link`` (world frame): the mean of the cloud points
-        within 1.5 bands of its points, their median normal, and the motion of its touching
-        points toward the pressed posture."""
+        """The reference's contact of ``link``: the mean of the cloud points within 1.5 bands
+        of its points, their median normal, and the motion of its touching points toward
+        the pressed posture (world frame).
+
+        Computed in the hand frame, in the reference's order of points and operations, so
+        the numbers agree to the last bit: the library's TSDF clouds lie on a grid, where a
+        contact point's nearest cloud point (P2 reads it) is often a tie that the last bit
+        decides.
+        """
         assert self._data is not None
         cloud = self._data.cloud
         ch = self.chunks[link]
-        R, t = T_world_link[:3, :3], T_world_link[:3, 3]
-        near = self._data.near.near(ch.centres @ R.T + t)
-        sel = np.flatnonzero(near[ch.chunk_of])
+        T_world_link = T_world_hand @ T_hand_link
+        near = self._data.near.near(_apply(T_world_link[None], ch.centres)[0])
+        sel = np.sort(ch.order[near[ch.chunk_of]])  # candidates, in the link's own order
         if len(sel) == 0:
             return None
-        p = ch.points[sel] @ R.T + t
+        pts = self.hand.geometry[link].points
+        p = np.einsum("ij,mj->mi", T_hand_link[:3, :3], pts) + T_hand_link[:3, 3]
+        p_world = transform_points(T_world_hand, p[sel])
         radius = self.hand.contact_band_m * 1.5
         # The nearest neighbour says which points have any within the radius (one vectorised
         # query); only those ask for all of theirs.
-        d, _ = self._data.tree.query(p, distance_upper_bound=radius * (1 + 1e-9))
-        touching = np.flatnonzero(np.isfinite(d))
-        nb = self._data.tree.query_ball_point(p[touching], radius)
+        d, _ = self._data.tree.query(p_world, distance_upper_bound=radius * (1 + 1e-9))
+        cand = np.flatnonzero(np.isfinite(d))
+        nb = self._data.tree.query_ball_point(p_world[cand], radius)
         keep = [i for i, x in enumerate(nb) if len(x) > 0]
-        touching = touching[keep]
-        if len(touching) == 0:
+        if not keep:
             return None
+        touching = sel[cand[keep]]
         idx = np.unique(np.concatenate([np.asarray(nb[i], dtype=np.int64) for i in keep]))
-        c = cloud.points_world[idx].mean(axis=0)
+        # The whole cloud in the hand frame, as the reference has it (a product of a few rows
+        # can differ from the same rows of the whole product in the last bit).
+        c_hand = transform_points(invert(T_world_hand), cloud.points_world)[idx].mean(axis=0)
         nrm = np.median(cloud.normals_world[idx], axis=0)
         n_norm = np.linalg.norm(nrm)
         if n_norm < 1e-9:
             return None
-        R2, t2 = T_world_link_press[:3, :3], T_world_link_press[:3, 3]
-        p2 = ch.points[sel[touching]] @ R2.T + t2
-        motion = (p2 - p[touching]).mean(axis=0)
+        Tp = T_hand_link_press
+        p2 = np.einsum("ij,mj->mi", Tp[:3, :3], pts) + Tp[:3, 3]
+        motion = (p2[touching] - p[touching]).mean(axis=0)
         m_norm = np.linalg.norm(motion)
-        if m_norm < 1e-9:
-            motion = c - p[touching].mean(axis=0)
+        if m_norm < 1e-9:  # at the end of its range: the finger presses toward the contact
+            motion = c_hand - p[touching].mean(axis=0)
             m_norm = np.linalg.norm(motion)
             if m_norm < 1e-9:
                 return None
-        return c, nrm / n_norm, motion / m_norm
+        c_world = transform_points(T_world_hand, c_hand[None])[0]
+        return c_world, nrm / n_norm, T_world_hand[:3, :3] @ (motion / m_norm)

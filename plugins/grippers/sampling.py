@@ -198,13 +198,13 @@ class SeedSampler:
     ) -> int:
         """Close, filter and score the candidates of ``seeds`` into ``scored``; returns how
         many closed."""
-        closed = 0
         palm = getattr(gripper, "seed_approach", "finger") == "palm"
         angles = (
             tuple(math.radians(a) for a in gripper.palm_rotations_deg)
             if palm
             else self.rotations_rad
         )
+        poses, seed_of = [], []
         for s in seeds:
             for angle in angles:
                 p, n = cloud.points_world[s], cloud.normals_world[s]
@@ -218,15 +218,17 @@ class SeedSampler:
                     T = seed_frame(p, n, angle) @ make_pose(
                         t=-offset + (0.0, self.finger_clearance_m, 0.0)
                     )
-                g = gripper.close_on(cloud, T, support_z_m)
-                if g is None:
-                    reason = str(getattr(gripper, "last_rejection", "") or "no grasp")
-                    self._rejected[reason] = self._rejected.get(reason, 0) + 1
-                    continue
-                closed += 1
-                g = replace(g, seed_index=int(s))
-                if accept(g):
-                    scored.append(score(g))
+                poses.append(T)
+                seed_of.append(int(s))
+        closed = 0
+        for s, g, reason in zip(seed_of, *close_all(gripper, cloud, poses, support_z_m), strict=True):
+            if g is None:
+                self._rejected[reason] = self._rejected.get(reason, 0) + 1
+                continue
+            closed += 1
+            g = replace(g, seed_index=s)
+            if accept(g):
+                scored.append(score(g))
         return closed
 
     def refine(
@@ -244,11 +246,11 @@ class SeedSampler:
         angle, offset = self.refine_angle_rad, self.refine_offset_m
         for _ in range(self.refine_iterations):
             T0 = best.grasp.T_world_gripper
-            for delta in _perturbations(angle, offset):
-                # Re-open around the perturbed pose and close again.
-                T = T0 @ delta
-                self._refined += 1
-                g = gripper.close_on(cloud, T, support_z_m)
+            # Re-open around each perturbed pose and close again (all of them at once: the
+            # comparisons below run in the same order as one by one).
+            poses = [T0 @ delta for delta in _perturbations(angle, offset)]
+            self._refined += len(poses)
+            for g, _ in zip(*close_all(gripper, cloud, poses, support_z_m), strict=True):
                 if g is None or not accept(g):
                     continue
                 g = replace(g, seed_index=best.grasp.seed_index)
@@ -257,6 +259,26 @@ class SeedSampler:
                     best = cand
             angle, offset = angle / 2.0, offset / 2.0
         return best
+
+
+def close_all(
+    gripper: GripperModel, cloud: SurfaceCloud, poses: Sequence[Float], support_z_m: float
+) -> tuple[list[Grasp | None], list[str]]:
+    """Close ``gripper`` from each of ``poses``: the grasps (None where rejected) and the
+    reasons. A hand with ``close_many`` (the eigengrasp hands) closes them all in one batch;
+    any other is closed one pose at a time with ``close_on``."""
+    many = getattr(gripper, "close_many", None)
+    if many is not None:
+        if not poses:
+            return [], []
+        return many(cloud, np.stack(poses), support_z_m)
+    grasps: list[Grasp | None] = []
+    reasons: list[str] = []
+    for T in poses:
+        g = gripper.close_on(cloud, T, support_z_m)
+        grasps.append(g)
+        reasons.append("" if g is not None else str(getattr(gripper, "last_rejection", "") or "no grasp"))
+    return grasps, reasons
 
 
 def _perturbations(angle_rad: float, offset_m: float) -> list[Float]:
