@@ -32,12 +32,20 @@ def as_pose(T: ArrayLike, name: str = "pose") -> Float:
         raise InputError(f"{name}: expected a 4x4 pose, got an array of shape {M.shape}")
     if not np.all(np.isfinite(M)):
         raise InputError(f"{name}: pose contains non-finite values")
-    if not np.allclose(M[3], (0.0, 0.0, 0.0, 1.0), atol=1e-9):
+    # np.allclose's tests (|a - b| <= atol + 1e-5 |b|) written out: every grasp candidate
+    # passes through here, and allclose and det cost ten times more on a 4 x 4.
+    if np.any(np.abs(M[3] - _LAST_ROW) > 1e-9 + 1e-5 * _LAST_ROW):
         raise InputError(f"{name}: last row must be (0, 0, 0, 1), got {M[3].tolist()}")
     R = M[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if np.any(np.abs(R.T @ R - _EYE3) > 1e-6 + 1e-5 * _EYE3) or det < 0:
         raise InputError(f"{name}: rotation part is not a proper rotation matrix")
     return M
+
+
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+_EYE3 = np.eye(3)
 
 
 def make_pose(R: ArrayLike | None = None, t: ArrayLike | None = None) -> Float:

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 
-from taskgrasp_core.hands import link_geometry, link_poses
+from taskgrasp_core.hands import LinkGeometry, link_geometry, link_poses
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.scoring import ScoringContext
-from taskgrasp_core.types import Grasp
+from taskgrasp_core.types import Grasp, GripperSpec
 from taskgrasp_core.validation import Range, checked
 
 
@@ -118,24 +118,36 @@ class TableClearance:
         self.fingertip_clearance_m = (
             clearance_m if fingertip_clearance_m is None else fingertip_clearance_m
         )
+        self._cache: dict[int, tuple[GripperSpec, set[str], dict[str, LinkGeometry], Any]] = {}
 
     def __call__(self, grasp: Grasp, context: ScoringContext) -> bool:
         spec = context.gripper
         q_pre = grasp.pregrasp_joint_positions
         if q_pre is None:
             q_pre = spec.posture(spec.open_amplitudes())
-        finger_links = {link for f in spec.fingers for link in f.links}
-        geometry = link_geometry(spec)
-        T_world_hand = grasp.T_world_gripper @ np.linalg.inv(spec.T_hand_tcp)
-        for q in (q_pre, grasp.joint_positions):
-            poses = link_poses(spec, np.asarray(q, dtype=np.float64)[None])
-            for link, geom in geometry.items():
-                T = T_world_hand @ poses[link][0]
-                z_min = float((geom.hull_vertices @ T[2, :3]).min() + T[2, 3])
-                clearance = self.fingertip_clearance_m if link in finger_links else self.clearance_m
+        finger_links, geometry, T_tcp_hand = self._hand(spec)
+        T_world_hand = grasp.T_world_gripper @ T_tcp_hand
+        # Both postures in one forward kinematics call.
+        q = np.stack([np.asarray(q_pre, dtype=np.float64), grasp.joint_positions])
+        poses = link_poses(spec, q)
+        for link, geom in geometry.items():
+            T = T_world_hand @ poses[link]  # (2, 4, 4)
+            clearance = self.fingertip_clearance_m if link in finger_links else self.clearance_m
+            for row in T:
+                z_min = float((geom.hull_vertices @ row[2, :3]).min() + row[2, 3])
                 if z_min < context.support_z_m + clearance:
                     return False
         return True
+
+    def _hand(self, spec: GripperSpec) -> tuple[set[str], dict[str, LinkGeometry], np.ndarray]:
+        """What the filter reads from a hand, worked out once per hand (every candidate of a
+        trial asks for the same)."""
+        cached = self._cache.get(id(spec))
+        if cached is None or cached[0] is not spec:
+            finger_links = {link for f in spec.fingers for link in f.links}
+            cached = (spec, finger_links, link_geometry(spec), np.linalg.inv(spec.T_hand_tcp))
+            self._cache = {id(spec): cached}
+        return cached[1], cached[2], cached[3]
 
 
 @hookimpl

@@ -42,7 +42,8 @@ Int = NDArray[np.int64]
 Bool = NDArray[np.bool_]
 
 CHUNK_M = 0.012  # edge of the link-frame cells that group a link's points into chunks
-NEAR_VOXEL_M = 0.004  # voxel of the coarse grid of :class:`NearGrid`
+NEAR_VOXEL_M = 0.004  # voxel of the coarse grid of :class:`NearGrid` for chunks
+LINK_VOXEL_M = 0.008  # and for whole links
 
 
 def _apply(T: Float, points: Float) -> Float:
@@ -132,7 +133,8 @@ class NearGrid:
 class _CloudData:
     cloud: SurfaceCloud
     band: BandGrid
-    near: NearGrid
+    near: NearGrid  # chunk centres
+    near_link: NearGrid  # link centres
     tree: cKDTree
 
 
@@ -170,6 +172,15 @@ class BatchClosing:
         self.chunks = {name: LinkChunks.of(hand.geometry[name].points) for name in self.links}
         r_max = max(float(c.radii.max()) for c in self.chunks.values() if len(c.radii))
         self.max_chunk_radius = r_max
+        # A sphere around each link's points: a link far from the cloud skips its chunks.
+        self.link_centre = {}
+        r_link = 0.0
+        for name, ch in self.chunks.items():
+            if len(ch.points):
+                c = 0.5 * (ch.points.min(axis=0) + ch.points.max(axis=0))
+                self.link_centre[name] = c
+                r_link = max(r_link, float(np.linalg.norm(ch.points - c, axis=1).max()))
+        self.max_link_radius = r_link
         self.fingers = spec.fingers
         self.finger_links = [
             [link for link in f.links if link in self.link_index] for f in self.fingers
@@ -224,7 +235,10 @@ class BatchClosing:
             r = int(np.ceil(hand.contact_band_m / band.voxel_m))
             slack = max((r + np.sqrt(3.0)) * band.voxel_m, 1.5 * hand.contact_band_m)
             near = NearGrid(cloud.points_world, self.max_chunk_radius + slack + 1e-6)
-            self._data = _CloudData(cloud, band, near, cKDTree(cloud.points_world))
+            near_link = NearGrid(
+                cloud.points_world, self.max_link_radius + slack + 1e-6, LINK_VOXEL_M
+            )
+            self._data = _CloudData(cloud, band, near, near_link, cKDTree(cloud.points_world))
         return self._data
 
     # -- the primitive: link points in the band ----------------------------------------------
@@ -237,15 +251,22 @@ class BatchClosing:
         ch = self.chunks[link]
         if n == 0 or len(ch.points) == 0:
             return np.zeros(n, dtype=np.int64)
-        centres = _apply(T_world_link, ch.centres)  # (n, Q, 3)
-        near = self._data.near.near(centres)  # (n, Q)
+        out = np.zeros(n, dtype=np.int64)
+        c = T_world_link[:, :3, :3] @ self.link_centre[link] + T_world_link[:, :3, 3]
+        rows = np.flatnonzero(self._data.near_link.near(c))
+        if len(rows) == 0:
+            return out
+        T_world_link = T_world_link[rows]
+        centres = _apply(T_world_link, ch.centres)  # (r, Q, 3)
+        near = self._data.near.near(centres)  # (r, Q)
         jj, mm = np.nonzero(near[:, ch.chunk_of])
         if len(jj) == 0:
-            return np.zeros(n, dtype=np.int64)
+            return out
         # Every point in one matrix product, then only the near ones looked up.
         p = _apply_mn(T_world_link, ch.points)[mm, jj] + T_world_link[jj, :3, 3]
         hit = self._data.band.touches(p)
-        return np.bincount(jj[hit], minlength=n)
+        out[rows] = np.bincount(jj[hit], minlength=len(rows))
+        return out
 
     # -- closing -----------------------------------------------------------------------------
 
