@@ -522,6 +522,33 @@ def link_geometry(spec: GripperSpec, spacing_m: float = 0.003) -> dict[str, Link
     return _GEOMETRY_CACHE[key]
 
 
+_HULL_CACHE: dict[tuple[str, str], dict[str, Float]] = {}
+
+
+def link_hull_vertices(spec: GripperSpec) -> dict[str, Float]:
+    """The convex hull vertices of every link's collision pieces, link frame (cached per
+    URDF): :attr:`LinkGeometry.hull_vertices` without sampling the surfaces, for filters
+    that need only a link's extremes (the lowest point over the table)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    key = (spec.name, spec.urdf_path)
+    if key not in _HULL_CACHE:
+        by_link: dict[str, list[Float]] = {}
+        for shape in spec.link_collisions:
+            by_link.setdefault(shape.link, []).extend(_shape_pieces(shape))
+        out = {}
+        for link, pieces in by_link.items():
+            corners, flat = [], []
+            for v in pieces:
+                try:
+                    corners.append(v[ConvexHull(v).vertices])
+                except QhullError:  # a flat piece: as LinkGeometry, used only if all are
+                    flat.append(v)
+            out[link] = np.concatenate(corners if corners else flat)
+        _HULL_CACHE[key] = out
+    return _HULL_CACHE[key]
+
+
 def hand_points_world(
     spec: GripperSpec, q: Any, T_world_gripper: Any, spacing_m: float = 0.003
 ) -> Float:
@@ -531,8 +558,8 @@ def hand_points_world(
 
 
 def _posed(spec: GripperSpec, q: Any, T_world_gripper: Any, spacing_m: float, which: str) -> Float:
-    """One kind of per-link point set (``points`` or ``hull_vertices`` of
-    :class:`LinkGeometry`) of the hand at posture ``q``, in the world frame."""
+    """One kind of per-link point set (``points`` of :class:`LinkGeometry`) of the hand at
+    posture ``q``, in the world frame."""
     T_world_hand = np.asarray(T_world_gripper, dtype=np.float64) @ np.linalg.inv(spec.T_hand_tcp)
     poses = link_poses(spec, np.asarray(q, dtype=np.float64)[None])
     out = []
@@ -546,4 +573,10 @@ def hand_hull_vertices_world(spec: GripperSpec, q: Any, T_world_gripper: Any) ->
     """The convex hull vertices of every collision piece of the hand at posture ``q`` (D,)
     for the TCP at ``T_world_gripper``, world frame (M, 3): enough for any extreme (such as
     the hand's lowest point), and far fewer than :func:`hand_points_world`."""
-    return _posed(spec, q, T_world_gripper, 0.003, "hull_vertices")
+    T_world_hand = np.asarray(T_world_gripper, dtype=np.float64) @ np.linalg.inv(spec.T_hand_tcp)
+    poses = link_poses(spec, np.asarray(q, dtype=np.float64)[None])
+    out = []
+    for link, hv in link_hull_vertices(spec).items():
+        T = T_world_hand @ poses[link][0]
+        out.append(hv @ T[:3, :3].T + T[:3, 3])
+    return np.concatenate(out) if out else np.zeros((0, 3))

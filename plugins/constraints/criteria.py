@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import numpy as np
 
-from taskgrasp_core.hands import LinkGeometry, link_geometry, link_poses
+from taskgrasp_core.hands import link_hull_vertices, link_poses
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.scoring import ScoringContext
 from taskgrasp_core.types import Grasp, GripperSpec
@@ -118,7 +118,7 @@ class TableClearance:
         self.fingertip_clearance_m = (
             clearance_m if fingertip_clearance_m is None else fingertip_clearance_m
         )
-        self._cache: dict[int, tuple[GripperSpec, set[str], dict[str, LinkGeometry], Any]] = {}
+        self._cache: dict[int, tuple[GripperSpec, set[str], dict[str, np.ndarray], Any]] = {}
 
     def __call__(self, grasp: Grasp, context: ScoringContext) -> bool:
         spec = context.gripper
@@ -130,22 +130,22 @@ class TableClearance:
         # Both postures in one forward kinematics call.
         q = np.stack([np.asarray(q_pre, dtype=np.float64), grasp.joint_positions])
         poses = link_poses(spec, q)
-        for link, geom in geometry.items():
+        for link, hull_vertices in geometry.items():
             T = T_world_hand @ poses[link]  # (2, 4, 4)
             clearance = self.fingertip_clearance_m if link in finger_links else self.clearance_m
             for row in T:
-                z_min = float((geom.hull_vertices @ row[2, :3]).min() + row[2, 3])
+                z_min = float((hull_vertices @ row[2, :3]).min() + row[2, 3])
                 if z_min < context.support_z_m + clearance:
                     return False
         return True
 
-    def _hand(self, spec: GripperSpec) -> tuple[set[str], dict[str, LinkGeometry], np.ndarray]:
+    def _hand(self, spec: GripperSpec) -> tuple[set[str], dict[str, np.ndarray], np.ndarray]:
         """What the filter reads from a hand, worked out once per hand (every candidate of a
         trial asks for the same)."""
         cached = self._cache.get(id(spec))
         if cached is None or cached[0] is not spec:
             finger_links = {link for f in spec.fingers for link in f.links}
-            cached = (spec, finger_links, link_geometry(spec), np.linalg.inv(spec.T_hand_tcp))
+            cached = (spec, finger_links, link_hull_vertices(spec), np.linalg.inv(spec.T_hand_tcp))
             self._cache = {id(spec): cached}
         return cached[1], cached[2], cached[3]
 

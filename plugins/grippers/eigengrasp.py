@@ -86,7 +86,8 @@ def grid_lookup(padded: NDArray[np.bool_], origin: Float, voxel_m: float, points
     idx = np.floor((points - origin) / voxel_m).astype(np.int64)
     idx += 1
     dims = padded.shape
-    np.clip(idx, 0, np.array(dims) - 1, out=idx)
+    np.maximum(idx, 0, out=idx)
+    np.minimum(idx, (dims[0] - 1, dims[1] - 1, dims[2] - 1), out=idx)
     flat = (idx[..., 0] * dims[1] + idx[..., 1]) * dims[2] + idx[..., 2]
     return padded.reshape(-1)[flat]
 

@@ -523,8 +523,9 @@ class BatchClosing:
                           stop, touching, a0, q_final, self.q0[ks, kp], low)
         return batch
 
-    def _contacts(self, b: _Closings, k: int) -> list[tuple[Float, Float, Float, str, str]]:
-        """Contacts (point, normal, pressing direction, link, finger) of closing ``k``."""
+    def _contacts(self, b: _Closings, k: int) -> list[tuple[Int, Float, Float, str, str]]:
+        """Contacts (cloud points, normal, pressing direction, link, finger) of closing
+        ``k``."""
         out = []
         for f in np.flatnonzero(b.holds[k]):
             li = int(b.nearest[k, f])
@@ -543,7 +544,7 @@ class BatchClosing:
             T_world_gripper=b.T_wh[k] @ self.spec.T_hand_tcp,
             amplitudes=a_final,
             joint_positions=b.q_final[k],
-            contacts_world=np.array([c[0] for c in contacts]),
+            contacts_world=np.array([self._contact_point(b.T_wh[k], c[0]) for c in contacts]),
             contact_normals_world=np.array([c[1] for c in contacts]),
             finger_directions_world=np.array([c[2] for c in contacts]),
             contact_links=tuple(c[3] for c in contacts),
@@ -570,10 +571,10 @@ class BatchClosing:
 
     def _contact(
         self, link: str, T_world_hand: Float, T_hand_link: Float, T_hand_link_press: Float
-    ) -> tuple[Float, Float, Float] | None:
-        """The reference's contact of ``link``: the mean of the cloud points within 1.5 bands
-        of its points, their median normal, and the motion of its touching points toward
-        the pressed posture (world frame).
+    ) -> tuple[Int, Float, Float] | None:
+        """The reference's contact of ``link``: the cloud points within 1.5 bands of its
+        points (their mean is the contact point, :meth:`_contact_point`), their median
+        normal, and the motion of its touching points toward the pressed posture (world).
 
         Computed in the hand frame, in the reference's order of points and operations, so
         the numbers agree to the last bit: the library's TSDF clouds lie on a grid, where a
@@ -602,9 +603,6 @@ class BatchClosing:
             return None
         touching = sel[cand[keep]]
         idx = np.unique(np.concatenate([np.asarray(nb[i], dtype=np.int64) for i in keep]))
-        # The whole cloud in the hand frame, as the reference has it (a product of a few rows
-        # can differ from the same rows of the whole product in the last bit).
-        c_hand = transform_points(invert(T_world_hand), cloud.points_world)[idx].mean(axis=0)
         nrm = np.median(cloud.normals_world[idx], axis=0)
         n_norm = np.linalg.norm(nrm)
         if n_norm < 1e-9:
@@ -614,9 +612,20 @@ class BatchClosing:
         motion = (p2[touching] - p[touching]).mean(axis=0)
         m_norm = np.linalg.norm(motion)
         if m_norm < 1e-9:  # at the end of its range: the finger presses toward the contact
-            motion = c_hand - p[touching].mean(axis=0)
+            motion = self._contact_point(T_world_hand, idx, frame="hand") - p[touching].mean(
+                axis=0
+            )
             m_norm = np.linalg.norm(motion)
             if m_norm < 1e-9:
                 return None
-        c_world = transform_points(T_world_hand, c_hand[None])[0]
-        return c_world, nrm / n_norm, T_world_hand[:3, :3] @ (motion / m_norm)
+        return idx, nrm / n_norm, T_world_hand[:3, :3] @ (motion / m_norm)
+
+    def _contact_point(self, T_world_hand: Float, idx: Int, frame: str = "world") -> Float:
+        """The mean of the cloud points ``idx``, worked out in the hand frame as the
+        reference does: the whole cloud moved to the hand frame (the same rows of a smaller
+        product can differ in the last bit), then the mean, then back to the world. Only the
+        chosen closing needs it."""
+        assert self._data is not None
+        pts = transform_points(invert(T_world_hand), self._data.cloud.points_world)
+        c_hand = pts[idx].mean(axis=0)
+        return c_hand if frame == "hand" else transform_points(T_world_hand, c_hand[None])[0]
