@@ -31,7 +31,6 @@ from scipy.spatial import cKDTree
 from taskgrasp_core.geometry import invert, transform_points
 from taskgrasp_core.hands import link_poses
 from taskgrasp_core.types import Grasp, SurfaceCloud
-
 from taskgrasp_plugins.grippers.eigengrasp import grid_lookup
 
 if TYPE_CHECKING:
@@ -90,9 +89,12 @@ class LinkChunks:
         points, chunk_of = points[order], chunk_of[order]
         n = int(chunk_of.max()) + 1 if len(chunk_of) else 0
         counts = np.bincount(chunk_of, minlength=n)
-        centres = np.stack(
-            [np.bincount(chunk_of, weights=points[:, i], minlength=n) for i in range(3)], axis=1
-        ) / np.maximum(counts, 1)[:, None]
+        centres = (
+            np.stack(
+                [np.bincount(chunk_of, weights=points[:, i], minlength=n) for i in range(3)], axis=1
+            )
+            / np.maximum(counts, 1)[:, None]
+        )
         d = np.linalg.norm(points - centres[chunk_of], axis=1)
         radii = np.zeros(n)
         np.maximum.at(radii, chunk_of, d)
@@ -210,7 +212,9 @@ class BatchClosing:
         self.q0 = spec.posture(a0)  # (S, P, D)
         q_steps = spec.posture(a.reshape(-1, a.shape[-1]))
         self.step_poses = self._stack(link_poses(spec, q_steps), (n_s, n_p, n_steps))
-        self.pre_poses = self._stack(link_poses(spec, self.q0.reshape(-1, len(spec.joints))), (n_s, n_p))
+        self.pre_poses = self._stack(
+            link_poses(spec, self.q0.reshape(-1, len(spec.joints))), (n_s, n_p)
+        )
         self._data: _CloudData | None = None
         self.T_tcp_hand = invert(spec.T_hand_tcp)
 
@@ -275,7 +279,7 @@ class BatchClosing:
     ) -> tuple[list[Grasp | None], list[str]]:
         """Close from the pre-shape at each of ``T_world_gripper`` (C, 4, 4): per pose the
         grasp or None, and the reason ("" for a grasp), as ``close_on`` gives them."""
-        hand, spec = self.hand, self.spec
+        hand = self.hand
         Tg = np.asarray(T_world_gripper, dtype=np.float64).reshape(-1, 4, 4)
         n_c, n_s = len(Tg), len(self.spreads)
         data = self.cloud_data(cloud)
@@ -404,7 +408,9 @@ class BatchClosing:
             T = T_world_hand @ poses[self.link_index[link]]
             centre = T[:3, :3] @ geom.center + T[:3, 3]
             # The reference looks only at points within the hand's reach of its origin.
-            close = np.asarray(self._data.tree.query_ball_point(centre, geom.radius), dtype=np.int64)
+            close = np.asarray(
+                self._data.tree.query_ball_point(centre, geom.radius), dtype=np.int64
+            )
             pts = cloud.points_world[close]
             keep = np.linalg.norm(pts - T_world_hand[:3, 3], axis=1) <= hand._reach_m
             close = close[keep]
@@ -519,8 +525,20 @@ class BatchClosing:
             for li in self.contact_ids[f]:
                 holds[:, f] |= nearest[:, f] == li
         poses_press = self._link_poses(q_press)
-        batch = _Closings(T_wh, T_final, poses_final, poses_press, nearest, touching & holds,
-                          stop, touching, a0, q_final, self.q0[ks, kp], low)
+        batch = _Closings(
+            T_wh,
+            T_final,
+            poses_final,
+            poses_press,
+            nearest,
+            touching & holds,
+            stop,
+            touching,
+            a0,
+            q_final,
+            self.q0[ks, kp],
+            low,
+        )
         return batch
 
     def _contacts(self, b: _Closings, k: int) -> list[tuple[Int, Float, Float, str, str]]:
@@ -612,9 +630,7 @@ class BatchClosing:
         motion = (p2[touching] - p[touching]).mean(axis=0)
         m_norm = np.linalg.norm(motion)
         if m_norm < 1e-9:  # at the end of its range: the finger presses toward the contact
-            motion = self._contact_point(T_world_hand, idx, frame="hand") - p[touching].mean(
-                axis=0
-            )
+            motion = self._contact_point(T_world_hand, idx, frame="hand") - p[touching].mean(axis=0)
             m_norm = np.linalg.norm(motion)
             if m_norm < 1e-9:
                 return None

@@ -71,9 +71,12 @@ def panda_grasp(
     contact_normals_world: Any,
     finger_directions_world: Any,
     pregrasp_opening_m: float | None = None,
+    contact_links: tuple[str, ...] = (),
+    contact_fingers: tuple[str, ...] = (),
 ) -> Grasp:
     """A Panda grasp from its opening between the pads (m): the joint vector and the
-    eigengrasp amplitude follow from the opening."""
+    eigengrasp amplitude follow from the opening; ``contact_links`` and ``contact_fingers``
+    name the link and finger of each contact."""
     q = np.array(joints_for_opening(opening))
     pre = None if pregrasp_opening_m is None else np.array(joints_for_opening(pregrasp_opening_m))
     return Grasp(
@@ -85,4 +88,6 @@ def panda_grasp(
         finger_directions_world=finger_directions_world,
         pregrasp_amplitudes=None if pre is None else np.array([FINGER_MAX_M - pre[0]]),
         pregrasp_joint_positions=pre,
+        contact_links=contact_links,
+        contact_fingers=contact_fingers,
     )

@@ -221,7 +221,9 @@ class SeedSampler:
                 poses.append(T)
                 seed_of.append(int(s))
         closed = 0
-        for s, g, reason in zip(seed_of, *close_all(gripper, cloud, poses, support_z_m), strict=True):
+        for s, g, reason in zip(
+            seed_of, *close_all(gripper, cloud, poses, support_z_m), strict=True
+        ):
             if g is None:
                 self._rejected[reason] = self._rejected.get(reason, 0) + 1
                 continue
@@ -277,7 +279,9 @@ def close_all(
     for T in poses:
         g = gripper.close_on(cloud, T, support_z_m)
         grasps.append(g)
-        reasons.append("" if g is not None else str(getattr(gripper, "last_rejection", "") or "no grasp"))
+        reasons.append(
+            "" if g is not None else str(getattr(gripper, "last_rejection", "") or "no grasp")
+        )
     return grasps, reasons
 
 
