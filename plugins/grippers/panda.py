@@ -121,6 +121,7 @@ class PandaGripper:
         self.max_level_rad = float(np.radians(max_level_deg))
         self.contact_inset_m = contact_inset_m
         self.below_support_tol_m = below_support_tol_m
+        self._columns_of: tuple[SurfaceCloud, Float] | None = None
 
     def close_on(
         self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
@@ -202,8 +203,15 @@ class PandaGripper:
         return float(transform_points(grasp.T_world_gripper, corners)[:, 2].min())
 
     def _close(self, cloud: SurfaceCloud, T: Float, valid: NDArray[np.bool_]) -> Grasp | None:
-        p = transform_points(invert(T), cloud.points_world)
-        p[~valid] = np.inf  # outside every box and every footprint
+        # Only points in the slab of the hand's boxes across x and along z can stop a finger
+        # or collide: the rest of the cloud is dropped before the full transform. The kept
+        # rows come out of the transform exactly as from the whole cloud's.
+        keep = _in_slabs(self._columns(cloud), T, self._slabs())
+        if len(keep) < 2:  # a lone row would take numpy's vector path; two points are no grasp
+            return None
+        points_world = cloud.points_world[keep]
+        p = transform_points(invert(T), points_world)
+        p[~valid[keep]] = np.inf  # outside every box and every footprint
         w_open = MAX_WIDTH_M
         pad = FINGER_PAD
         hx, hy, hz = pad.half_extents
@@ -248,15 +256,13 @@ class PandaGripper:
             return None
         T_centered = T @ make_pose(t=(0.0, mid, 0.0))
         y_world = T[:3, 1]
-        contacts = np.stack(
-            [cloud.points_world[plus].mean(axis=0), cloud.points_world[minus].mean(axis=0)]
-        )
+        contacts = np.stack([points_world[plus].mean(axis=0), points_world[minus].mean(axis=0)])
         # Median, not mean: the patch of a pad on a face also catches edge points, whose
         # normals belong to the neighbouring faces.
         normals = np.stack(
             [
-                _unit(np.median(cloud.normals_world[plus], axis=0)),
-                _unit(np.median(cloud.normals_world[minus], axis=0)),
+                _unit(np.median(cloud.normals_world[keep[plus]], axis=0)),
+                _unit(np.median(cloud.normals_world[keep[minus]], axis=0)),
             ]
         )
         # The +y finger presses toward -y, the -y finger toward +y.
@@ -264,6 +270,25 @@ class PandaGripper:
         return panda_grasp(
             T_centered, width, contacts, normals, directions, pre_w, FINGER_LINKS, ("left", "right")
         )
+
+    def _columns(self, cloud: SurfaceCloud) -> Float:
+        """The cloud's points as three contiguous rows (3, N), kept for the last cloud: the
+        slab test reads them for every candidate."""
+        cached = self._columns_of
+        if cached is None or cached[0] is not cloud:
+            cached = self._columns_of = (cloud, np.ascontiguousarray(cloud.points_world.T))
+        return cached[1]
+
+    def _slabs(self) -> tuple[float, float, float]:
+        """Half-width in x and the z range (TCP frame) of everything :meth:`_close` tests:
+        the palm and finger boxes at any opening and the pads' footprint, grown by the
+        margin (and 1 um, for the rounding of the slab test)."""
+        m = self.collision_margin_m + 1e-6
+        boxes = (PALM_BOX, *finger_boxes(MAX_WIDTH_M))
+        x = max(abs(b.center[0]) + b.half_extents[0] for b in boxes) + m
+        z_lo = min(b.center[2] - b.half_extents[2] for b in boxes) - m
+        z_hi = max(b.center[2] + b.half_extents[2] for b in boxes) + m
+        return x, z_lo, z_hi
 
     def _backoff(self, y: Float, face_m: float, thickness_m: float) -> float | None:
         """Smallest shift s in [0, max_backoff_m] that leaves no footprint point inside the +y
@@ -278,6 +303,15 @@ class PandaGripper:
         hi = np.searchsorted(ys, face_m + shifts + thickness_m + m, side="right")
         clear = np.flatnonzero(hi == lo)
         return float(shifts[clear[0]]) if len(clear) else None
+
+
+def _in_slabs(columns: Float, T: Float, slabs: tuple[float, float, float]) -> NDArray[np.int64]:
+    """Indices of the points ``columns`` (3, N) within ``|x| <= slabs[0]`` and ``slabs[1]
+    <= z <= slabs[2]`` in the frame of pose ``T`` (two rows of the transform, not three)."""
+    axes = np.ascontiguousarray(T[:3, [0, 2]].T)  # (2, 3): the frame's x and z in the world
+    x, z = axes @ columns - (axes @ T[:3, 3])[:, None]
+    x_max, z_lo, z_hi = slabs
+    return np.flatnonzero((np.abs(x) <= x_max) & (z >= z_lo) & (z <= z_hi))
 
 
 def _unit(v: Float) -> Float:
