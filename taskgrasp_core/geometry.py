@@ -160,3 +160,14 @@ def rotation_angle_rad(R_a: ArrayLike, R_b: ArrayLike) -> float:
     R = np.asarray(R_a, dtype=np.float64)[:3, :3].T @ np.asarray(R_b, dtype=np.float64)[:3, :3]
     c = (np.trace(R) - 1.0) / 2.0
     return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def column_median(values: ArrayLike) -> Float:
+    """``np.median(values, axis=0)`` of a (k, d) array, to the last bit, at a fraction of its
+    overhead (the closings take the median normal of every contact patch)."""
+    v = np.sort(np.asarray(values, dtype=np.float64), axis=0)
+    k = len(v)
+    if k == 0:
+        raise InputError("column_median: no values")
+    m = k // 2
+    return v[m] if k % 2 else (v[m - 1] + v[m]) / 2.0

@@ -147,7 +147,10 @@ class GripperModel(Protocol):
             against a seed: the inner face of the first finger, which then presses along -y.
 
     A hand may also say ``seed_approach = "palm"`` (with ``palm_rotations_deg``): the sampler
-    then puts the TCP at the seed, approaching against its normal.
+    then puts the TCP at the seed, approaching against its normal. A hand may also offer
+    ``close_many(cloud, T_world_gripper (C, 4, 4), support_z_m) -> (grasps, reasons)``: the
+    same closing as ``close_on`` for C poses at once (a list of C grasps or None, and C
+    reasons, "" for a grasp); the sampler then closes a whole round in one call.
     """
 
     spec: GripperSpec

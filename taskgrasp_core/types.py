@@ -34,15 +34,17 @@ def _array(
 ) -> np.ndarray:
     """Convert ``value`` to ``dtype`` and check it against ``shape`` (None = any length)."""
     arr = np.asarray(value, dtype=dtype)
-    ok = arr.ndim == len(shape) and all(
-        s is None or s == a for s, a in zip(shape, arr.shape, strict=False)
-    )
+    ok = arr.ndim == len(shape)
+    if ok:
+        for s, a in zip(shape, arr.shape, strict=False):
+            if s is not None and s != a:
+                ok = False
     if not ok:
         want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
         raise InputError(
             f"{type(owner).__name__}.{name}: expected shape {want}, got {tuple(arr.shape)}"
         )
-    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+    if arr.dtype.kind == "f" and not np.isfinite(arr).all():
         raise InputError(f"{type(owner).__name__}.{name}: contains non-finite values")
     arr.setflags(write=False)
     object.__setattr__(owner, name, arr)

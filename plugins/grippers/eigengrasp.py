@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from taskgrasp_core.errors import ConfigError
-from taskgrasp_core.geometry import invert, transform_points
+from taskgrasp_core.geometry import column_median, invert, transform_points
 from taskgrasp_core.hands import LinkGeometry, link_geometry, link_poses, load_hand
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import Grasp, GripperSpec, SurfaceCloud
@@ -524,7 +524,7 @@ class EigengraspHand:
             np.concatenate([np.asarray(near[i], dtype=np.int64) for i in touching])
         )
         c = pts[cloud_idx].mean(axis=0)
-        n = np.median(normals[cloud_idx], axis=0)
+        n = column_median(normals[cloud_idx])
         n_norm = np.linalg.norm(n)
         if n_norm < 1e-9:
             return None

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from scipy.ndimage import maximum_filter
 from scipy.spatial import cKDTree
 
-from taskgrasp_core.geometry import invert, transform_points
+from taskgrasp_core.geometry import column_median, invert, transform_points
 from taskgrasp_core.hands import link_poses
 from taskgrasp_core.types import Grasp, SurfaceCloud
 from taskgrasp_plugins.grippers.eigengrasp import grid_lookup
@@ -621,7 +621,7 @@ class BatchClosing:
             return None
         touching = sel[cand[keep]]
         idx = np.unique(np.concatenate([np.asarray(nb[i], dtype=np.int64) for i in keep]))
-        nrm = np.median(cloud.normals_world[idx], axis=0)
+        nrm = column_median(cloud.normals_world[idx])
         n_norm = np.linalg.norm(nrm)
         if n_norm < 1e-9:
             return None

@@ -7,7 +7,7 @@ from typing import Annotated
 import numpy as np
 from numpy.typing import NDArray
 
-from taskgrasp_core.geometry import invert, make_pose, transform_points
+from taskgrasp_core.geometry import column_median, invert, make_pose, transform_points
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.types import Box, Grasp, SurfaceCloud
 from taskgrasp_core.validation import Range, checked
@@ -261,8 +261,8 @@ class PandaGripper:
         # normals belong to the neighbouring faces.
         normals = np.stack(
             [
-                _unit(np.median(cloud.normals_world[keep[plus]], axis=0)),
-                _unit(np.median(cloud.normals_world[keep[minus]], axis=0)),
+                _unit(column_median(cloud.normals_world[keep[plus]])),
+                _unit(column_median(cloud.normals_world[keep[minus]])),
             ]
         )
         # The +y finger presses toward -y, the -y finger toward +y.

@@ -12,7 +12,8 @@ import pytest
 from scipy.ndimage import binary_dilation
 from scipy.spatial import cKDTree
 
-from taskgrasp_core.geometry import make_pose, rotation_about
+from taskgrasp_core.errors import InputError
+from taskgrasp_core.geometry import column_median, make_pose, rotation_about
 from taskgrasp_core.hands import link_geometry, link_hull_vertices, link_poses
 from taskgrasp_core.types import Grasp, SurfaceCloud
 from taskgrasp_plugins.grippers import eigengrasp as eg
@@ -269,3 +270,12 @@ def test_grid_lookup_reads_false_outside_and_the_mask_inside():
     origin, voxel = np.zeros(3), 0.01
     pts = np.array([[0.015, 0.025, 0.035], [0.005, 0.025, 0.035], [-0.5, 0.025, 0.035], [9, 9, 9]])
     assert eg.grid_lookup(padded, origin, voxel, pts).tolist() == [True, False, False, False]
+
+
+def test_column_median_is_numpys_median_to_the_last_bit():
+    rng = np.random.default_rng(10)
+    for k in (1, 2, 3, 4, 7, 10):
+        x = rng.normal(size=(k, 3))
+        assert np.array_equal(column_median(x), np.median(x, axis=0))
+    with pytest.raises(InputError, match="no values"):
+        column_median(np.zeros((0, 3)))
