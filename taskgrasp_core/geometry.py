@@ -171,3 +171,11 @@ def column_median(values: ArrayLike) -> Float:
         raise InputError("column_median: no values")
     m = k // 2
     return v[m] if k % 2 else (v[m - 1] + v[m]) / 2.0
+
+
+def cross3(a: ArrayLike, b: ArrayLike) -> Float:
+    """``np.cross`` of two 3-vectors, to the last bit (the same products and differences),
+    without its overhead: every seed frame of the sampler takes one."""
+    a0, a1, a2 = (float(v) for v in np.asarray(a, dtype=np.float64))
+    b0, b1, b2 = (float(v) for v in np.asarray(b, dtype=np.float64))
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])

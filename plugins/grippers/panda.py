@@ -27,8 +27,10 @@ def box_corners(box: Box) -> Float:
     """(8, 3) corners of an axis-aligned box."""
     c = np.asarray(box.center)
     h = np.asarray(box.half_extents)
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-    return c + signs * h
+    return c + _CORNER_SIGNS * h
+
+
+_CORNER_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
 
 
 def points_in_box(points: Float, box: Box, margin_m: float = 0.0) -> NDArray[np.bool_]:

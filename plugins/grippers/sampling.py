@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from taskgrasp_core.errors import ConfigError, InputError
-from taskgrasp_core.geometry import make_pose, rotation_about
+from taskgrasp_core.geometry import cross3, make_pose, rotation_about
 from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.protocols import GripperModel
 from taskgrasp_core.types import Generation, Grasp, ScoredGrasp, SurfaceCloud
@@ -44,7 +44,7 @@ def seed_frame(point: Float, normal: Float, tilt_rad: float, up: Float = WORLD_U
         down = np.array([1.0, 0.0, 0.0]) - np.dot((1.0, 0.0, 0.0), y) * y
     z = down / np.linalg.norm(down)
     z = rotation_about(y, tilt_rad) @ z
-    x = np.cross(y, z)
+    x = cross3(y, z)
     return make_pose(np.column_stack([x, y, z]), point)
 
 
@@ -61,7 +61,7 @@ def palm_frame(point: Float, normal: Float, angle_rad: float, up: Float = WORLD_
     if np.linalg.norm(ref) < 0.2:
         ref = np.array([1.0, 0.0, 0.0]) - np.dot((1.0, 0.0, 0.0), z) * z
     y = rotation_about(z, angle_rad) @ (ref / np.linalg.norm(ref))
-    x = np.cross(y, z)
+    x = cross3(y, z)
     return make_pose(np.column_stack([x, y, z]), point)
 
 

@@ -13,7 +13,7 @@ from scipy.ndimage import binary_dilation
 from scipy.spatial import cKDTree
 
 from taskgrasp_core.errors import InputError
-from taskgrasp_core.geometry import column_median, make_pose, rotation_about
+from taskgrasp_core.geometry import column_median, cross3, make_pose, rotation_about
 from taskgrasp_core.hands import link_geometry, link_hull_vertices, link_poses
 from taskgrasp_core.types import Grasp, SurfaceCloud
 from taskgrasp_plugins.grippers import eigengrasp as eg
@@ -279,3 +279,10 @@ def test_column_median_is_numpys_median_to_the_last_bit():
         assert np.array_equal(column_median(x), np.median(x, axis=0))
     with pytest.raises(InputError, match="no values"):
         column_median(np.zeros((0, 3)))
+
+
+def test_cross3_is_numpys_cross_to_the_last_bit():
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        a, b = rng.normal(size=3) * 10.0 ** rng.integers(-3, 3), rng.normal(size=3)
+        assert np.array_equal(cross3(a, b), np.cross(a, b))
