@@ -532,6 +532,9 @@ def link_hull_vertices(spec: GripperSpec) -> dict[str, Float]:
     from scipy.spatial import ConvexHull, QhullError
 
     key = (spec.name, spec.urdf_path)
+    built = [g for (name, urdf, _), g in _GEOMETRY_CACHE.items() if (name, urdf) == key]
+    if key not in _HULL_CACHE and built:  # the planner's geometry has them: no second read
+        _HULL_CACHE[key] = {link: geom.hull_vertices for link, geom in built[0].items()}
     if key not in _HULL_CACHE:
         by_link: dict[str, list[Float]] = {}
         for shape in spec.link_collisions:

@@ -14,6 +14,7 @@ from scipy.spatial import cKDTree
 
 from taskgrasp_core.errors import InputError
 from taskgrasp_core.geometry import column_median, cross3, make_pose, rotation_about
+from taskgrasp_core import hands
 from taskgrasp_core.hands import link_geometry, link_hull_vertices, link_poses
 from taskgrasp_core.types import Grasp, SurfaceCloud
 from taskgrasp_plugins.grippers import eigengrasp as eg
@@ -254,8 +255,11 @@ def test_link_poses_agree_with_full_joint_products(hand):
         assert fast[link] == pytest.approx(ref[link], abs=1e-14)
 
 
-def test_hull_vertices_without_sampling_equal_the_link_geometry():
+def test_hull_vertices_without_sampling_equal_the_link_geometry(monkeypatch):
     spec = EigengraspHand(description="barrett").spec
+    # Empty caches: the hulls are computed from the meshes, not taken from the geometry.
+    monkeypatch.setattr(hands, "_GEOMETRY_CACHE", {})
+    monkeypatch.setattr(hands, "_HULL_CACHE", {})
     hulls = link_hull_vertices(spec)
     geometry = link_geometry(spec)
     assert set(hulls) == set(geometry)
