@@ -12,9 +12,9 @@ import pytest
 from scipy.ndimage import binary_dilation
 from scipy.spatial import cKDTree
 
+from taskgrasp_core import hands
 from taskgrasp_core.errors import InputError
 from taskgrasp_core.geometry import column_median, cross3, make_pose, rotation_about
-from taskgrasp_core import hands
 from taskgrasp_core.hands import link_geometry, link_hull_vertices, link_poses
 from taskgrasp_core.types import Grasp, SurfaceCloud
 from taskgrasp_plugins.grippers import eigengrasp as eg
