@@ -6,6 +6,7 @@ shipped model runs on one real MuJoCo render in the contract test at the end.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -419,3 +420,84 @@ def test_datagen_refuses_evaluation_seeds(tmp_path):
 
     with pytest.raises(ConfigError, match="seed0"):
         generate(tmp_path, 1, seed0=999)
+
+
+def _tiny_dataset(d, seeds=(100001, 100002, 100003, 100004), s=32):
+    """A datagen directory of random crops: brush and screwdriver rows in turn."""
+    rng = np.random.default_rng(0)
+    n = len(seeds)
+    cls = np.array([i % 2 for i in range(n)], np.int64)
+    kp = rng.uniform(4, s - 4, (n, 3, 2)).astype(np.float32)
+    vis = np.full((n, 3), 2, np.int8)
+    vis[cls == 1, 2] = 0  # brush has two keypoints
+    d.mkdir()
+    np.savez(
+        d / "shard_000.npz",
+        rgb=rng.integers(0, 255, (n, s, s, 3), dtype=np.uint8),
+        mask=np.ones((n, s, s), np.uint8),
+        depth_m=np.full((n, s, s), 0.5, np.float16),
+        class_index=cls,
+        seed=np.array(seeds, np.int64),
+        keypoints_px=kp,
+        visibility=vis,
+    )
+    manifest = {
+        "format": "taskgrasp-keypoint-crops/1",
+        "classes": list(KEYPOINTS),
+        "keypoints": KEYPOINTS,
+        "settings": {"seed0": seeds[0], "crop_px": s, "pad_frac": 0.15},
+        "shards": [{"file": "shard_000.npz", "scenes": n, "rows": n}],
+    }
+    (d / "manifest.json").write_text(json.dumps(manifest))
+    return d
+
+
+TRAIN_NET = dict(n_stacks=2, n_features=8, input_px=32, heatmap_px=8, depth=2)
+
+
+def test_training_resumes_drops_rows_and_starts_from_a_model_file(tmp_path):
+    from taskgrasp_plugins.keypoints.hourglass import train as tr
+
+    data = _tiny_dataset(tmp_path / "d")
+    kw = dict(TRAIN_NET, batch_size=2, val_every_iters=1000, checkpoint_every=2)
+    tr.train([data], tmp_path / "run", iterations=2, **kw)
+    first = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    assert first["iteration"] == 2
+    # The same command with more iterations resumes from the checkpoint.
+    tr.train([data], tmp_path / "run", iterations=4, **kw)
+    assert torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)["iteration"] == 4
+    # --drop leaves the brush rows of that directory out.
+    summary, rows = tr.load_data([data], tr.parse_drop([f"{data}=brush"], [data]))
+    assert set(rows["class_index"].tolist()) == {0}
+    assert summary["sources"][0]["rows_used"] == 2
+    with pytest.raises(InputError, match="not one of the --data"):
+        tr.parse_drop([f"{tmp_path}/other=brush"], [data])
+    with pytest.raises(InputError, match="no class"):
+        tr.load_data([data], {data: {"spoon"}})
+    # --init starts from the model file's weights; another architecture is refused.
+    model = wfile.load(tmp_path / "run" / "hourglass.pt")
+    tr.train([data], tmp_path / "ft", iterations=0, init=model.path, **kw)
+    tuned = wfile.load(tmp_path / "ft" / "hourglass.pt")
+    assert all(torch.equal(tuned.state_dict[k], v) for k, v in model.state_dict.items())
+    assert tuned.training["init"]["file"] == str(model.path)
+    with pytest.raises(InputError, match="--init"):
+        tr.train([data], tmp_path / "ft2", iterations=1, init=model.path, **{**kw, "depth": 1})
+
+
+def test_foreground_weight_counts_the_peak_pixels_more():
+    from taskgrasp_plugins.keypoints.hourglass.train import heatmap_loss
+
+    tgt = torch.zeros(1, 2, 8, 8)
+    tgt[0, 0, 3, 3] = 1.0
+    wgt = torch.tensor([[1.0, 0.0]])
+    miss_peak = [torch.zeros_like(tgt)]  # predicts nothing where the keypoint is
+    miss_bg = [tgt.clone()]
+    miss_bg[0][0, 0, 6, 6] = 1.0  # one spurious pixel elsewhere
+    assert heatmap_loss(miss_peak, tgt, wgt, 0.0) == pytest.approx(1 / 64)
+    assert heatmap_loss(miss_peak, tgt, wgt, 0.0) == heatmap_loss(miss_bg, tgt, wgt, 0.0)
+    assert heatmap_loss(miss_peak, tgt, wgt, 9.0) == pytest.approx(10 / 64)
+    assert heatmap_loss(miss_bg, tgt, wgt, 9.0) == pytest.approx(1 / 64)
+    # The second channel is not the sample's class: its errors do not count.
+    other = [tgt.clone()]
+    other[0][0, 1] = 5.0
+    assert heatmap_loss(other, tgt, wgt, 9.0) == 0.0

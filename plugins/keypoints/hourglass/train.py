@@ -11,9 +11,15 @@ console script ``taskgrasp-train-keypoints``). It
   pixel noise,
 - supervises every stack (intermediate supervision) with an MSE between its heatmaps and
   Gaussians of peak 1 (visible keypoint), ``occluded_amplitude`` (self-occluded) or an empty
-  map (outside the crop), on the channels of the sample's class only,
+  map (outside the crop), on the channels of the sample's class only; each pixel's squared
+  error is weighted by ``1 + fg_weight * target`` so the few pixels near a keypoint are not
+  outvoted by the empty rest of the map (``fg_weight`` 0: the plain MSE),
+- can start from a model file (``--init``: fine-tuning; its network and classes must match)
+  and leave out rows of chosen classes of a data directory (``--drop DIR=CLASS[,CLASS]``: crops
+  made before that class's generator changed),
 - checkpoints to ``RUN_DIR/checkpoint.pt`` every ``checkpoint_every`` iterations and resumes
-  from it when started again with the same run directory,
+  from it when started again with the same run directory (with the checkpoint's settings,
+  except ``--iterations`` when given: that extends or shortens the cosine schedule),
 - validates every ``val_every_iters`` iterations: PCK@0.05 (a keypoint counts when its peak is
   within 0.05 x the crop side of the truth) per class, appended to ``RUN_DIR/metrics.jsonl``,
 - writes the final model file (:mod:`.weights`) to ``RUN_DIR/hourglass.pt``.
@@ -53,6 +59,7 @@ DEFAULTS: dict[str, Any] = dict(
     depth=3,
     sigma_px=1.0,
     occluded_amplitude=0.5,
+    fg_weight=0.0,
     batch_size=16,
     iterations=3000,
     lr=1e-3,
@@ -68,9 +75,32 @@ DEFAULTS: dict[str, Any] = dict(
 ARRAYS = ("rgb", "mask", "depth_m", "class_index", "seed", "keypoints_px", "visibility")
 
 
-def load_data(data_dirs: list[Path]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def parse_drop(specs: list[str] | None, data_dirs: list[Path]) -> dict[Path, set[str]]:
+    """``DIR=CLASS[,CLASS]`` strings -> {data dir: classes to leave out}.
+
+    Raises :class:`InputError` naming the string when it is malformed or names a directory
+    that is not among ``data_dirs``.
+    """
+    out: dict[Path, set[str]] = {}
+    known = {d.resolve(): d for d in data_dirs}
+    for spec in specs or []:
+        d, sep, cls = spec.partition("=")
+        if not sep or not cls:
+            raise InputError(f"--drop {spec!r}: expected DIR=CLASS[,CLASS]")
+        key = known.get(Path(d).resolve())
+        if key is None:
+            raise InputError(f"--drop {spec!r}: {d} is not one of the --data directories")
+        out.setdefault(key, set()).update(c for c in cls.split(",") if c)
+    return out
+
+
+def load_data(
+    data_dirs: list[Path], drop: dict[Path, set[str]] | None = None
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """The manifests and the concatenated shards of one or more datagen directories (which
-    must agree on classes, keypoints and crop size)."""
+    must agree on classes, keypoints and crop size), without the rows of the classes ``drop``
+    names for a directory."""
+    drop = drop or {}
     manifests = [json.loads((d / "manifest.json").read_text()) for d in data_dirs]
     first = manifests[0]
     for d, m in zip(data_dirs, manifests, strict=True):
@@ -80,11 +110,19 @@ def load_data(data_dirs: list[Path]) -> tuple[dict[str, Any], dict[str, np.ndarr
                 f"training data {d}: classes, keypoints or crop size differ from {data_dirs[0]}"
             )
     parts: dict[str, list[np.ndarray]] = {}
+    rows_kept: dict[Path, int] = {}
     for d, m in zip(data_dirs, manifests, strict=True):
+        unknown = drop.get(d, set()) - set(m["classes"])
+        if unknown:
+            raise InputError(f"--drop {d}: no class {sorted(unknown)} in {m['classes']}")
+        dropped = [m["classes"].index(c) for c in drop.get(d, set())]
+        rows_kept[d] = 0
         for s in m["shards"]:
             with np.load(d / s["file"]) as z:
+                keep = ~np.isin(z["class_index"], dropped)
+                rows_kept[d] += int(keep.sum())
                 for k in ARRAYS:
-                    parts.setdefault(k, []).append(z[k])
+                    parts.setdefault(k, []).append(z[k][keep])
     summary = {
         "classes": first["classes"],
         "keypoints": first["keypoints"],
@@ -95,6 +133,8 @@ def load_data(data_dirs: list[Path]) -> tuple[dict[str, Any], dict[str, np.ndarr
                 "seed0": m["settings"]["seed0"],
                 "scenes": sum(s["scenes"] for s in m["shards"]),
                 "rows": sum(s["rows"] for s in m["shards"]),
+                "rows_used": rows_kept[d],
+                "dropped_classes": sorted(drop.get(d, set())),
                 "render_px": m["settings"].get("render_px"),
                 "seconds": m.get("seconds"),
             }
@@ -239,14 +279,36 @@ def _progress(it: int, total: int, t0: float, it0: int, loss: float) -> None:
     sys.stdout.flush()
 
 
+def heatmap_loss(
+    outs: list[torch.Tensor], tgt: torch.Tensor, wgt: torch.Tensor, fg_weight: float
+) -> torch.Tensor:
+    """Intermediate supervision: the weighted MSE of every stack's heatmaps, summed.
+
+    Each pixel's squared error counts ``1 + fg_weight * target``; each channel's mean is
+    weighted by ``wgt`` (1 on the sample's class channels, 0 elsewhere).
+    """
+    pix = 1.0 + fg_weight * tgt
+    per = [(((o - tgt) ** 2) * pix).mean(dim=(2, 3)) for o in outs]
+    return torch.stack([(p * wgt).sum() / wgt.sum() for p in per]).sum()
+
+
 def train(
-    data_dirs: list[Path], run_dir: Path, max_minutes: float | None = None, **overrides: Any
+    data_dirs: list[Path],
+    run_dir: Path,
+    max_minutes: float | None = None,
+    init: Path | None = None,
+    drop: list[str] | None = None,
+    **overrides: Any,
 ) -> dict[str, Any]:
-    """Train (or resume) into ``run_dir``; returns the last validation metrics."""
+    """Train (or resume) into ``run_dir``; returns the last validation metrics.
+
+    ``init``: a model file to start from (ignored when resuming a checkpoint); ``drop``:
+    ``DIR=CLASS[,CLASS]`` rows to leave out (:func:`parse_drop`).
+    """
     cfg = {**DEFAULTS, **{k: v for k, v in overrides.items() if v is not None}}
     run_dir.mkdir(parents=True, exist_ok=True)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    manifest, data = load_data(list(data_dirs))
+    manifest, data = load_data(list(data_dirs), parse_drop(drop, list(data_dirs)))
     classes = list(manifest["classes"])
     keypoints = manifest["keypoints"]
     layout, start = [], 0
@@ -260,6 +322,11 @@ def train(
         [zlib.crc32(str(int(s)).encode()) % cfg["val_every"] == 0 for s in data["seed"]]
     )
     val_idx, train_idx = np.flatnonzero(val_mask), np.flatnonzero(~val_mask)
+    if len(train_idx) < cfg["batch_size"]:
+        raise InputError(
+            f"training data {[str(d) for d in data_dirs]}: {len(train_idx)} training crops "
+            f"after the validation split; a batch needs {cfg['batch_size']}"
+        )
     net_kw = dict(
         n_channels=n_channels,
         n_stacks=cfg["n_stacks"],
@@ -271,6 +338,20 @@ def train(
     )
     torch.manual_seed(cfg["seed"])
     net = StackedHourglass(**net_kw).to(device)
+    init_info = None
+    if init is not None and not (run_dir / "checkpoint.pt").exists():
+        start_from = wfile.load(init)
+        if start_from.network != net_kw or list(start_from.classes) != classes:
+            raise InputError(
+                f"--init {init}: network {start_from.network} / classes "
+                f"{list(start_from.classes)} differ from this run's {net_kw} / {classes}"
+            )
+        net.load_state_dict(start_from.state_dict)
+        init_info = {
+            "file": str(init),
+            "metrics": start_from.training.get("metrics"),
+            "train_seconds": (start_from.training.get("metrics") or {}).get("train_seconds"),
+        }
     opt = torch.optim.Adam(net.parameters(), lr=cfg["lr"], weight_decay=cfg["weight_decay"])
     gen = torch.Generator().manual_seed(cfg["seed"])
     rng = np.random.default_rng(cfg["seed"])
@@ -284,6 +365,9 @@ def train(
         rng.bit_generator.state = state["numpy_rng"]
         it, seconds, metrics = state["iteration"], state["seconds"], state.get("metrics", {})
         cfg = state["config"]
+        if overrides.get("iterations") is not None:  # a longer (or shorter) schedule
+            cfg["iterations"] = int(overrides["iterations"])
+        init_info = state.get("init")
         print(f"resumed at iteration {it} ({seconds / 60:.1f} min trained)")
     total = cfg["iterations"]
     print(
@@ -303,6 +387,7 @@ def train(
                 seconds=seconds,
                 metrics=metrics,
                 config=cfg,
+                init=init_info,
             ),
             tmp,
         )
@@ -337,7 +422,7 @@ def train(
         )
         x, tgt, wgt = x.to(device), tgt.to(device), wgt.to(device)
         outs = net(x)
-        loss = sum((((o - tgt) ** 2).mean(dim=(2, 3)) * wgt).sum() / wgt.sum() for o in outs)
+        loss = heatmap_loss(outs, tgt, wgt, cfg["fg_weight"])
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -373,6 +458,7 @@ def train(
                 crops=int(len(data["seed"])),
                 validation_crops=int(len(val_idx)),
                 device=str(device),
+                init=init_info,
                 metrics=metrics,
             ),
         )
@@ -386,12 +472,20 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--run", type=Path, required=True, help="run directory (resumed if present)")
     p.add_argument("--max-minutes", type=float, default=None)
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--init", type=Path, default=None, help="model file to start from")
+    p.add_argument(
+        "--drop", nargs="*", default=None, help="DIR=CLASS[,CLASS]: rows left out of a data dir"
+    )
     for k, v in DEFAULTS.items():
         p.add_argument(f"--{k.replace('_', '-')}", type=type(v), default=None)
     a = vars(p.parse_args(argv))
     torch.set_num_threads(a.pop("threads"))
     data, run, mm = a.pop("data"), a.pop("run"), a.pop("max_minutes")
-    train(data, run, mm, **a)
+    init, drop = a.pop("init"), a.pop("drop")
+    try:
+        train(data, run, mm, init=init, drop=drop, **a)
+    except InputError as err:
+        sys.exit(f"taskgrasp-train-keypoints: {err}")
 
 
 if __name__ == "__main__":
