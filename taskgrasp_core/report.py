@@ -76,7 +76,7 @@ PAPER_HOLD_TIME_S = 10.0
 PAPER_GRIPPER = "panda"
 PAPER_INSTANCES = ("canonical_0", "canonical_1", "canonical_2")
 
-STATUSES = ("ok", "no_grasp", "error")
+STATUSES = ("ok", "no_grasp", "error", "planned")
 # Config keys that do not change the grasp a trial executes (what it writes, whether it resumed).
 _NOT_GRASP_KEYS = ("output", "resume")
 
@@ -150,8 +150,11 @@ class Trial:
 
     ``judgements`` maps each task judged to its definite verdict (tasks judged ``null`` are
     left out). ``column`` is the Table I column group, or None with the reason in
-    ``column_note``. Trials with the same ``grasp_key`` executed the same grasp (the baseline
-    run once per task), so Table I counts them once. ``off_protocol`` lists how the trial
+    ``column_note``. ``executed`` is False for a trial that only planned (``executor: none``,
+    a capture; status ``planned``, or ``no_grasp`` when it found none): such a trial is
+    neither stable nor failed and is counted apart (:attr:`planned_only`). Trials with the
+    same ``grasp_key`` executed the same grasp (the baseline run once per task), so Table I
+    counts them once. ``off_protocol`` lists how the trial
     departs from the paper's protocol; empty when it follows it.
     """
 
@@ -173,6 +176,12 @@ class Trial:
     wall_s: float
     off_protocol: tuple[str, ...]
     error: str = ""  # '<stage>: <message>' of a trial with status error
+    executed: bool = True
+
+    @property
+    def planned_only(self) -> bool:
+        """A trial that planned (or found no grasp) and was never meant to execute."""
+        return not self.executed and self.status in ("planned", "no_grasp")
 
 
 def _type_name(value: object) -> str:
@@ -292,6 +301,10 @@ def read_trial(path: Path) -> Trial:
     execution = _field(result, "execution", (dict, type(None)), "")
     if execution is None and status == "ok":
         raise DamagedResultError("execution: null in a trial with status ok")
+    # Written since the source/executor split; older results were all executed in a simulator.
+    executor = _field(result, "executor", (str,), "") if "executor" in result else "simulator"
+    if status == "planned" and execution is not None:
+        raise DamagedResultError("execution: expected null in a trial with status planned")
     stable = failed = False
     if execution is not None:
         stable = _field(execution, "stable", (bool,), "execution.")
@@ -328,6 +341,7 @@ def read_trial(path: Path) -> Trial:
         wall_s=wall_s,
         off_protocol=_off_protocol(config, object_class, instance, names["gripper"]),
         error=f"{result.get('error_stage')}: {result.get('error')}" if status == "error" else "",
+        executed=executor != "none" and status != "planned",
     )
 
 
@@ -498,6 +512,8 @@ class ModelCells:
     errors: int
     paper: tuple[float, float, float] | None
     off_protocol: tuple[str, ...]
+    # Planning-only trials (executor none): k planned a grasp, of n with a planning outcome.
+    planned: Proportion = Proportion(0, 0)
 
     def get(self, measure: str) -> Proportion:
         """The proportion of a measure in :data:`MEASURES`."""
@@ -560,8 +576,10 @@ def _verdict(judgements: Mapping[str, bool], measure: str) -> bool | None:
 def table_one(trials: Sequence[Trial], by_instance: bool = False, paper: str = "auto") -> TableOne:
     """Table I over ``trials``: rows per class (or class and instance), cells per column group.
 
-    Stability is over the grasps with an outcome (status ok or no_grasp; a trial that ended in
-    an error is counted apart); suitability over the stable grasps judged for that task.
+    Stability is over the executed grasps with an outcome (status ok or no_grasp; a trial that
+    ended in an error is counted apart, and so is one that only planned: ``executor: none``,
+    status ``planned`` or ``no_grasp``, in :attr:`ModelCells.planned`); suitability over the
+    stable grasps judged for that task.
     ``paper``: ``auto`` shows the paper's values for class rows whose trials follow the paper's
     protocol, ``show`` always, ``hide`` never.
     """
@@ -580,7 +598,8 @@ def table_one(trials: Sequence[Trial], by_instance: bool = False, paper: str = "
         rows[key] = {}
         for model in MODELS:
             gs = groups[key].get(model, [])
-            done = [g for g in gs if g.first.status != "error"]
+            planned = [g for g in gs if g.first.planned_only]
+            done = [g for g in gs if g.first.status != "error" and g.first.executed]
             stable = [g for g in done if g.first.stable]
             cells: dict[str, Proportion] = {"stable": Proportion(len(stable), len(done))}
             for measure in ("handover_ok", "tool_use_ok"):
@@ -599,10 +618,17 @@ def table_one(trials: Sequence[Trial], by_instance: bool = False, paper: str = "
                 stable=cells["stable"],
                 handover_ok=cells["handover_ok"],
                 tool_use_ok=cells["tool_use_ok"],
-                errors=len(gs) - len(done),
+                errors=sum(g.first.status == "error" for g in gs),
                 paper=values if show else None,
                 off_protocol=off,
+                planned=Proportion(sum(g.first.status == "planned" for g in planned), len(planned)),
             )
+    n_planned = sum(g.first.planned_only for g in grasps)
+    if n_planned:
+        notes.append(
+            f"{n_planned} trials only planned (executor none, or a capture): neither stable nor "
+            "failed, they are in no percentage; each cell says how many planned a grasp"
+        )
     names = ("class", "instance") if by_instance else ("class",)
     return TableOne(names, rows, notes)
 
@@ -623,9 +649,19 @@ def table_one_markdown(table: TableOne) -> str:
                     text += f" (paper {mc.paper[i]:.1f})"
                 if measure == "stable" and mc.errors:
                     text += f", {mc.errors} errors"
+                if measure == "stable" and mc.planned.n:
+                    text += f", {planned_text(mc.planned)}"
                 cells.append(text)
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def planned_text(planned: Proportion) -> str:
+    """``5 planned, not executed (4 with a grasp, 1 without)``."""
+    return (
+        f"{planned.n} planned, not executed ({planned.k} with a grasp, "
+        f"{planned.n - planned.k} without)"
+    )
 
 
 def table_one_records(table: TableOne, name: str) -> list[dict[str, Any]]:
@@ -651,6 +687,8 @@ def table_one_records(table: TableOne, name: str) -> list[dict[str, Any]]:
                         "ci95_high": _round(hi),
                         "paper_percent": None if mc.paper is None else mc.paper[i],
                         "errors": mc.errors,
+                        "planned": mc.planned.n,
+                        "planned_with_grasp": mc.planned.k,
                     }
                 )
     return out
@@ -688,6 +726,8 @@ class Row:
     no_grasp: int = 0
     failed: int = 0
     errors: int = 0
+    planned: int = 0  # planning-only trials with a planning outcome (not executed)
+    planned_with_grasp: int = 0
     wall_s: list[float] = field(default_factory=list)
 
     def add(self, trial: Trial, task: str, judgements: Mapping[str, bool]) -> None:
@@ -696,6 +736,10 @@ class Row:
         self.wall_s.append(trial.wall_s)
         if trial.status == "error":
             self.errors += 1
+            return
+        if trial.planned_only:
+            self.planned += 1
+            self.planned_with_grasp += int(trial.status == "planned")
             return
         if trial.status == "no_grasp":
             self.no_grasp += 1
@@ -709,8 +753,9 @@ class Row:
 
     @property
     def stability(self) -> Proportion:
-        """Stable among the trials with an outcome (errors apart)."""
-        return Proportion(self.stable, self.trials - self.errors)
+        """Stable among the executed trials with an outcome (errors and planning-only trials
+        apart)."""
+        return Proportion(self.stable, self.trials - self.errors - self.planned)
 
     @property
     def suitability(self) -> Proportion:
@@ -745,6 +790,7 @@ def rows_markdown(rows: Sequence[Row], by: Sequence[str]) -> str:
         "no grasp",
         "failed",
         "errors",
+        "planned, not executed (with a grasp)",
         "wall s/trial",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -758,6 +804,7 @@ def rows_markdown(rows: Sequence[Row], by: Sequence[str]) -> str:
             str(r.no_grasp),
             str(r.failed),
             str(r.errors),
+            f"{r.planned} ({r.planned_with_grasp})",
             f"{wall:.2f}",
         ]
         lines.append("| " + " | ".join(cells) + " |")
@@ -769,7 +816,8 @@ def rows_records(rows: Sequence[Row], by: Sequence[str]) -> list[dict[str, Any]]
     out = []
     for r in rows:
         rec: dict[str, Any] = dict(zip(by, r.key, strict=True))
-        for k in ("trials", "stable", "suitable", "judged", "no_grasp", "failed", "errors"):
+        keys = ("trials", "stable", "suitable", "judged", "no_grasp", "failed", "errors")
+        for k in (*keys, "planned", "planned_with_grasp"):
             rec[k] = getattr(r, k)
         for name, p in (("stable", r.stability), ("suitable", r.suitability)):
             lo, hi = p.interval_percent or (None, None)
@@ -793,6 +841,8 @@ MODEL_COLOURS = {"baseline": "#7f7f7f", "handover": "#1f77b4", "tool_use": "#d62
 def _empty_label(mc: ModelCells) -> str:
     """Why a bar of the chart is empty."""
     if mc.stable.n == 0:
+        if mc.planned.n:  # planned, never executed: no stability to draw
+            return f"{mc.planned.n}\nplanned"
         return f"{mc.errors}\nerrors" if mc.errors else "no\ntrials"
     return "none\nstable" if mc.stable.k == 0 else "not\njudged"
 
@@ -1008,7 +1058,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         notes = classes.notes
     legend = (
         "Cells: percentage [Wilson 95 % interval] k/n; suitability is a percentage of the "
-        "stable grasps judged for the task. Errors are counted apart."
+        "stable grasps judged for the task. Errors are counted apart, and so are trials that "
+        "only planned (executor none)."
     )
     markdown = f"{body}\n\n{legend}\n\n{_problems_markdown(result, notes)}\n"
     try:

@@ -51,6 +51,7 @@ def _result(
     instance: str = "canonical_0",
     seed: int = 0,
     hold_time_s: float = 10.0,
+    executor: str | None = None,
 ) -> dict[str, Any]:
     """A result.json as outputs.py writes it, reduced to the keys the report reads."""
     cons: dict[str, Any] = {"name": constraints}
@@ -79,6 +80,9 @@ def _result(
             "output": {"scene_png": False},
         },
     }
+    if executor is not None:  # written since the source/executor split (schema 4)
+        r["executor"] = executor
+        r["config"]["executor"] = {"name": executor}
     if judgements is not None:
         r["judgements"] = {
             t: {"suitable": v, "reason": "test", "contact_parts": []} for t, v in judgements.items()
@@ -198,6 +202,49 @@ def test_table_one_puts_task_models_in_their_columns_and_errors_apart(tmp_path):
     assert (row["tool_use"].stable.k, row["tool_use"].stable.n, row["tool_use"].errors) == (1, 1, 1)
     assert (row["tool_use"].tool_use_ok.k, row["tool_use"].tool_use_ok.n) == (1, 1)
     assert row["baseline"].stable.n == 0 and row["baseline"].paper is None
+
+
+def test_planned_trials_are_neither_stable_nor_failed(tmp_path, capsys):
+    """Trials that plan without executing (executor none) are counted apart with their
+    planning outcome; they change no stability, in Table I or in --by."""
+    executed = [
+        _result("cup", seed=0, executor="simulator"),
+        _result("cup", seed=1),  # an older result.json without "executor": executed
+        _result("cup", seed=2, stable=False, executor="simulator"),
+        _result("cup", seed=3, status="no_grasp", executor="simulator"),
+    ]
+    planned = [
+        *(_result("cup", seed=10 + i, status="planned", executor="none") for i in range(3)),
+        _result("cup", seed=13, status="no_grasp", executor="none"),
+    ]
+    scanned = scan([tmp_path / "runs"]) if _write(tmp_path / "runs", executed + planned) else None
+    assert scanned is not None and not scanned.problems and len(scanned.trials) == 8
+    cells = table_one(scanned.trials).rows[("cup",)]["baseline"]
+    assert (cells.stable.k, cells.stable.n) == (2, 4)  # as without the planned trials
+    assert (cells.planned.k, cells.planned.n, cells.errors) == (3, 4, 0)
+    (row,), _ = group_rows(scanned.trials, ["object"])
+    assert (row.stability.k, row.stability.n, row.no_grasp, row.failed) == (2, 4, 1, 0)
+    assert (row.planned, row.planned_with_grasp) == (4, 3)
+
+    # Planned trials alone: no stability at all, never 0 %.
+    only = table_one([read_trial(p) for p in _write(tmp_path / "only", planned)])
+    mc = only.rows[("cup",)]["baseline"]
+    assert mc.stable.n == 0 and mc.stable.cell() == "-"
+    assert _empty_label(mc) == "4\nplanned"
+    assert any("4 trials only planned" in n for n in only.notes)
+    assert main([str(tmp_path / "only"), "--no-instances"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "| cup | - (paper 80.0), 4 planned, not executed (3 with a grasp, 1 without) |" in out
+    assert "0.0 [" not in out.split("## Table I (per class)")[1].split("Cells:")[0]
+    assert main([str(tmp_path / "only"), "--by", "object"]) == EXIT_OK
+    assert "| cup | 4 | - | - | 0 | 0 | 0 | 4 (3) |" in capsys.readouterr().out
+
+
+def test_a_planned_trial_with_an_execution_is_damaged(tmp_path):
+    r = _result("cup", status="planned", executor="none")
+    r["execution"] = {"stable": True, "failed": False}
+    with pytest.raises(DamagedResultError, match="expected null in a trial with status planned"):
+        read_trial(_write(tmp_path, [r])[0])
 
 
 def test_paper_values_only_for_the_papers_protocol(tmp_path):
