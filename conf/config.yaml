@@ -1,13 +1,13 @@
 # The default trial: a screwdriver on the tray, handed over, seen by 4 cameras, fused with
-# Open3D's TSDF (fusion=psdf is the paper's probabilistic SDF: with the Panda's support-touching
-# closing it finds a grasp for 1 of 5 default seeds, docs/fusion.md), oracle keypoints, the task model of the class and task
-# (P1 + P2 + P3), executed in the simulator that rendered it.
+# the paper's probabilistic SDF (fusion=tsdf is Open3D's TSDF, the swappable baseline;
+# docs/fusion.md), oracle keypoints, the task model of the class and task (P1 + P2 + P3),
+# executed in the simulator that rendered it.
 # `gripper` and `sim` are not in this list on purpose: the console script adds
 # +gripper=panda and +sim=mujoco when the command line chooses none (see docs/config.md).
 defaults:
   - taskgrasp_schema
   - executor: simulator
-  - fusion: tsdf
+  - fusion: psdf
   - keypoints: oracle
   - constraints: task_model
   - sampling: seeds

@@ -45,7 +45,6 @@ def capture_run(tmp_path_factory):
         "source=capture",
         f"source.path={SHIPPED}",
         "task=handover",
-        "fusion=psdf",  # the paper's fusion, with its per-point uncertainty
         f"hydra.run.dir={run_dir}",
     ]
     out = subprocess.run(
@@ -237,7 +236,7 @@ def test_source_and_executor_combinations_are_checked():
     with pytest.raises(ConfigError, match="source.masks"):
         unpack(_compose("source=capture", "source.path=/x", "source.masks=maybe"))
     bare = unpack(_compose())
-    assert bare.fusion.name == "tsdf"
+    assert bare.fusion.name == "psdf"  # the paper's fusion is the default (issue 9)
     assert bare.source.name == "simulator" and bare.executor == "simulator"
     cap = unpack(_compose("source=capture", "source.path=/x"))
     assert cap.executor == "none" and cap.keypoints.name == "hourglass"

@@ -34,10 +34,8 @@ def smoke_run(tmp_path_factory):
     register_schemas()
     with initialize_config_module(config_module="taskgrasp_conf", version_base="1.3"):
         cfg = compose(
-            # fusion=tsdf: on the pSDF (the default) this handover trial finds no grasp for 4 of
-            # seeds 0-4 (docs/fusion.md); the smoke trial checks the executed trial's outputs.
             config_name="config",
-            overrides=with_default_selection(["+experiment=smoke", "seed=0", "fusion=tsdf"]),
+            overrides=with_default_selection(["+experiment=smoke", "seed=0"]),
         )
     run_dir = tmp_path_factory.mktemp("smoke")
     code = run_config(cfg, run_dir)
@@ -202,7 +200,7 @@ def test_bad_object_choice_is_a_config_error(tmp_path, compose, overrides, messa
 
 def test_smoke_trial_on_pybullet_has_the_same_contract(tmp_path, compose):
     code = run_config(
-        compose("+sim=pybullet", "+experiment=smoke", "output.scene_png=false", "fusion=tsdf"),
+        compose("+sim=pybullet", "+experiment=smoke", "output.scene_png=false"),
         tmp_path,
     )
     assert code == 0

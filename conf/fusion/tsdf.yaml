@@ -8,4 +8,5 @@ sample_spacing_m: 0.003
 k_variation: 16
 block_count: 1000
 max_depth_std_m: 0.0
+normal_refine_max_deg: null  # PCA normal everywhere (the pSDF: 45)
 max_grid_mb: 256.0

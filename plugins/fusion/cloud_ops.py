@@ -67,19 +67,33 @@ def voxel_resample(
 
 
 def make_cloud(
-    points: Float, normals: Float, variance: Float, voxel_m: float, k_variation: int
+    points: Float,
+    normals: Float,
+    variance: Float,
+    voxel_m: float,
+    k_variation: int,
+    pca_max_deg: float | None = None,
 ) -> SurfaceCloud:
     """Resample uniformly, attach surface variation, and refine normals: the common tail of
     every fusion.
 
     SDF-gradient normals are biased where a surface was seen only at grazing angles (the
-    underside of a lying tool), so the normal is re-estimated by PCA of the neighbourhood and
-    oriented to agree with the fused normal.
+    underside of a lying tool), so the normal is re-estimated by PCA of the ``k_variation``
+    nearest resampled points and oriented to agree with the fused normal. That neighbourhood
+    (16 points at 3 mm spacing reach about 7 mm out) is wider than a thin part is round: on a
+    6.5 mm screwdriver shaft it spans the whole visible arc, and its flattest direction is
+    straight up at every point, flanks included. With ``pca_max_deg`` the PCA normal replaces
+    the fused one only where the two agree within that angle (it corrects the gradient's
+    noise and grazing bias); where they disagree more, the neighbourhood is no plane at that
+    scale and the fused normal stays. None refines every point.
     """
     p, n, v = voxel_resample(points, normals, variance, voxel_m)
     u, n_pca = local_geometry(p, k_variation)
-    flip = np.einsum("ij,ij->i", n_pca, n) < 0
-    n_pca[flip] *= -1.0
+    cos = np.einsum("ij,ij->i", n_pca, n)
+    n_pca[cos < 0] *= -1.0
+    if pca_max_deg is not None:
+        fused = np.abs(cos) < np.cos(np.radians(pca_max_deg))
+        n_pca[fused] = n[fused]
     return SurfaceCloud(p, n_pca, v, u)
 
 

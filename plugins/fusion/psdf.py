@@ -4,8 +4,8 @@ Each voxel near a measured surface keeps a Gaussian estimate of its signed dista
 measures ``d_sens = depth(pixel) - z_cam(voxel)`` (projective SDF, positive in front of the
 surface, clipped to the truncation band) with variance ``sigma^2_sens`` from the sensor model,
 and the voxel's estimate is merged with eq. 1 (:func:`gaussian_update`). The surface is the zero
-crossing of the mean; the fused variance interpolated there is the point's uncertainty ``c`` of
-eq. 4.
+crossing of the mean; the fused variance (its sensor part, below) interpolated there is the
+point's uncertainty ``c`` of eq. 4.
 
 Implementation ("revising Open3D", as the paper did): an Open3D tensor ``VoxelBlockGrid`` holds
 the state, so block allocation, hashing and marching-cubes-style extraction (positions, SDF
@@ -17,10 +17,20 @@ memory with numpy and torch on the CPU). The attributes are
   clipped to the band and eq. 1 is a convex combination);
 - ``weight``: the number of views that updated the voxel (extraction keeps voxels with more
   than ``weight_threshold`` of them, as for the TSDF baseline);
-- ``color``: channel 0 the variance in mm^2, channel 1 the constant 1. Open3D interpolates the
-  colour of an extracted point linearly between the two voxels of its zero crossing (and
-  rescales it by 1/255); dividing channel 0 by channel 1 undoes any such rescaling, so ``c``
-  does not depend on Open3D's colour convention.
+- ``color``: channel 0 the eq. 1 variance in mm^2 (the one that weights the next update),
+  channel 1 the constant 1, channel 2 ``c`` in mm^2: the variance of the fused mean that the
+  sensor alone explains (below; equal to channel 0 wherever no view measured the voxel from
+  behind a surface). Open3D interpolates the colour of an extracted point linearly between the
+  two voxels of its zero crossing (and rescales it by 1/255); dividing channel 2 by channel 1
+  undoes any such rescaling, so ``c`` does not depend on Open3D's colour convention.
+
+Occlusion (``occluded_std_ratio``, ours): a view measures a voxel behind the surface it saw
+(``d_sens < 0``) with the variance ``s = v + (r d_sens)^2``, where ``v`` is the sensor's
+variance: eq. 1 then weights it by ``1 / s``. ``c`` is the variance of that weighted mean
+under the sensor variances alone, ``sum(v_i / s_i^2) / sum(1 / s_i)^2``, kept recursively as
+``c_k = (c_{k-1} / sigma^4_{k-1} + v / s^2) sigma^4_k``; the occlusion term decides which
+view to trust, it is no sensor noise, and left in ``c`` it would rise by up to
+``(r voxel)^2`` with where the surface happens to cross the voxel grid.
 
 A dense numpy grid plus a marching-cubes library was the alternative; it needs a new
 dependency (no marching cubes ships in the environment) and memory for the whole bounding box,
@@ -97,14 +107,17 @@ class PsdfVoxels:
         coords_world: (M, 3) float64 voxel positions, metres (Open3D's voxel convention: the
             sample point is the voxel's lower corner).
         mean_m: (M,) float64 fused signed distance d, metres, positive in front of the surface.
-        variance_m2: (M,) float64 fused variance sigma^2, m^2.
+        variance_m2: (M,) float64 fused variance sigma^2 of eq. 1, m^2.
         n_views: (M,) float64 number of views that updated the voxel.
+        c_m2: (M,) float64 the sensor-explained variance of the mean (``c``), m^2; equals
+            ``variance_m2`` where no view saw the voxel from behind a surface.
     """
 
     coords_world: Float
     mean_m: Float
     variance_m2: Float
     n_views: Float
+    c_m2: Float
 
 
 class PsdfFusion:
@@ -126,6 +139,15 @@ class PsdfFusion:
             (nearest-pixel lookup, linear interpolation at extraction), added in quadrature to
             the pixel's sigma^2_sens. It keeps sigma^2 > 0 for ideal depth and stops a few
             near-perfect pixels from making a voxel look exact (0: sensor variance only).
+        occluded_std_ratio: ours, not the paper's: a measurement behind the surface the view
+            saw (``d_sens < 0``) gets the standard deviation ``ratio x |d_sens|`` added in
+            quadrature, so where views disagree, the one that saw the voxel's space outweighs
+            the one to which it was hidden. 0 treats both alike (the paper's eq. 1 as
+            written), which lets a confident view carve away what grazing views saw: the
+            cup's inner wall, the dustpan's edges, a shaft's lower flanks (docs/fusion.md).
+        normal_refine_max_deg: the PCA normal of the resampled cloud's neighbourhood replaces
+            the SDF-gradient normal only where the two agree within this angle; None: always
+            (:func:`~taskgrasp_plugins.fusion.cloud_ops.make_cloud`).
         max_grid_mb: the voxel grid may hold at most this many MB of blocks; a view that would
             need more is refused with the numbers (an unmasked view of a whole table would).
     """
@@ -143,6 +165,8 @@ class PsdfFusion:
         k_variation: Annotated[int, Range(3, 256)] = 16,
         block_count: Annotated[int, Range(1, MAX_BLOCKS, why=BLOCKS_WHY)] = 1000,
         sampling_std_voxels: Annotated[float, Range(0.0, 10.0)] = 0.25,
+        occluded_std_ratio: Annotated[float, Range(0.0, 10.0)] = 1.0,
+        normal_refine_max_deg: Annotated[float, Range(0.0, 90.0)] | None = 45.0,
         max_grid_mb: Annotated[float, Range(0.0, 2048.0, low_open=True)] = 256.0,
     ) -> None:
         check_grid_budget(voxel_size_m, trunc_voxel_multiplier)
@@ -154,6 +178,8 @@ class PsdfFusion:
         self.k_variation = k_variation
         self.block_count = block_count
         self.sampling_std_voxels = sampling_std_voxels
+        self.occluded_std_ratio = occluded_std_ratio
+        self.normal_refine_max_deg = normal_refine_max_deg
         self.max_grid_mb = max_grid_mb
         if block_count * BLOCK_BYTES / 2**20 > max_grid_mb:
             raise ConfigError(
@@ -181,11 +207,18 @@ class PsdfFusion:
         normals = pcd.point.normals.numpy().astype(np.float64)
         colors = pcd.point.colors.numpy().astype(np.float64)
         # Channel 1 carries the constant 1 through the same interpolation and rescaling.
-        variance = colors[:, 0] / np.maximum(colors[:, 1], 1e-30) / _MM2_PER_M2
+        variance = colors[:, 2] / np.maximum(colors[:, 1], 1e-30) / _MM2_PER_M2
         # Open3D's normals are the SDF gradient, out of the object; orient stragglers toward
         # the cameras that saw them.
         normals = orient_toward_cameras(points, normals, views)
-        return make_cloud(points, normals, variance, self.sample_spacing_m, self.k_variation)
+        return make_cloud(
+            points,
+            normals,
+            variance,
+            self.sample_spacing_m,
+            self.k_variation,
+            self.normal_refine_max_deg,
+        )
 
     def integrate(self, views: Sequence[RGBDView]) -> PsdfVoxels:
         """Run the per-view updates only and return every observed voxel's estimate."""
@@ -195,12 +228,13 @@ class PsdfFusion:
         n = vbg.attribute("weight").reshape((-1,)).numpy()[flat_np].astype(np.float64)
         seen = n > 0
         tsdf = vbg.attribute("tsdf").reshape((-1,)).numpy()[flat_np].astype(np.float64)
-        var_mm2 = vbg.attribute("color").reshape((-1, 3)).numpy()[flat_np, 0].astype(np.float64)
+        color = vbg.attribute("color").reshape((-1, 3)).numpy()[flat_np].astype(np.float64)
         return PsdfVoxels(
             coords.numpy().astype(np.float64)[seen],
             tsdf[seen] * self.trunc_m,
-            var_mm2[seen] / _MM2_PER_M2,
+            color[seen, 0] / _MM2_PER_M2,
             n[seen],
+            color[seen, 2] / _MM2_PER_M2,
         )
 
     # ----------------------------------------------------------------------------------------
@@ -309,7 +343,14 @@ class PsdfFusion:
         # Gather the few pixels read from the float64 image (no full-image conversion).
         pix_np = pix.numpy()
         var_pix = var_img[pix_np // w, pix_np % w].astype(np.float32)
-        var_sens = torch.clamp(torch.from_numpy(var_pix) + sampling_var, min=_MIN_VARIANCE_M2)
+        sensor_var = torch.clamp(torch.from_numpy(var_pix) + sampling_var, min=_MIN_VARIANCE_M2)
+        var_sens = sensor_var
+        if self.occluded_std_ratio > 0:
+            # Behind the surface this view saw, it measured an occlusion, not a distance: the
+            # voxel may lie inside a thick part or in free space behind a thin one (a cup's
+            # wall, a shaft's lower flank), so the doubt grows with the depth behind.
+            behind = torch.clamp(-d_sens, min=0.0)
+            var_sens = sensor_var + (self.occluded_std_ratio * behind) ** 2
 
         # Flat attribute index of each selected voxel: block * 4096 + local index.
         f = torch.from_numpy(buf)[sel // _VOXELS_PER_BLOCK] * _VOXELS_PER_BLOCK + (
@@ -322,10 +363,14 @@ class PsdfFusion:
         d_new, var_new = gaussian_update(d_prev, var_prev, d_sens, var_sens)  # eq. 1
         d_new = torch.where(fresh, d_sens, d_new)
         var_new = torch.where(fresh, var_sens, var_new)
+        # c: the weighted mean's variance under the sensor variances alone (module docstring).
+        c_prev = torch.where(fresh, 0.0, color_attr[f, 2] / _MM2_PER_M2)
+        c_new = (c_prev / var_prev**2 + sensor_var / var_sens**2) * var_new**2
         tsdf_attr[f] = torch.clamp(d_new / trunc, -1.0, 1.0)
         weight_attr[f] = n_prev + 1.0
         color_attr[f, 0] = var_new * _MM2_PER_M2
         color_attr[f, 1] = 1.0
+        color_attr[f, 2] = torch.where(fresh, sensor_var, c_new) * _MM2_PER_M2
         return True
 
 

@@ -45,6 +45,10 @@ class TsdfFusion:
         max_depth_std_m: pixels whose sensor-model standard deviation exceeds this are not
             integrated. Plain TSDF weighting cannot discount them, and at grazing incidence
             eq. 9 gives centimetres of error (0: keep every pixel).
+        normal_refine_max_deg: the PCA normal replaces the TSDF-gradient normal only where
+            the two agree within this angle; None (default): everywhere, as before the pSDF
+            got this setting. The TSDF's gradient normals are noisier than the pSDF's (median
+            error 24 against 13 degrees on the screwdriver), so it keeps PCA everywhere.
         max_grid_mb: the voxel grid may hold at most this many MB of blocks; a view that would
             need more is refused with the numbers.
     """
@@ -62,6 +66,7 @@ class TsdfFusion:
         k_variation: Annotated[int, Range(3, 256)] = 16,
         block_count: Annotated[int, Range(1, MAX_BLOCKS, why=BLOCKS_WHY)] = 1000,
         max_depth_std_m: Annotated[float, Range(0.0, 1.0)] = 0.0,
+        normal_refine_max_deg: Annotated[float, Range(0.0, 90.0)] | None = None,
         max_grid_mb: Annotated[float, Range(0.0, 2048.0, low_open=True)] = 256.0,
     ) -> None:
         check_grid_budget(voxel_size_m, trunc_voxel_multiplier)
@@ -73,6 +78,7 @@ class TsdfFusion:
         self.k_variation = k_variation
         self.block_count = block_count
         self.max_depth_std_m = max_depth_std_m
+        self.normal_refine_max_deg = normal_refine_max_deg
         grid_mb = block_count * BLOCK_BYTES / 2**20
         if max_grid_mb <= 0 or grid_mb > max_grid_mb:
             raise ConfigError(
@@ -143,7 +149,12 @@ class TsdfFusion:
         # outward). Orient any stragglers toward the cameras that saw them.
         normals = orient_toward_cameras(points, normals, views)
         return make_cloud(
-            points, normals, np.zeros(len(points)), self.sample_spacing_m, self.k_variation
+            points,
+            normals,
+            np.zeros(len(points)),
+            self.sample_spacing_m,
+            self.k_variation,
+            self.normal_refine_max_deg,
         )
 
 

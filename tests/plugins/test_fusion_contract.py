@@ -161,7 +161,7 @@ def test_eq1_two_measurements_of_one_voxel():
     a, b = 1e-6, 4e-6
     d1, d2 = 0.500, 0.502
     views = [_plane_view(d1, a), _plane_view(d2, b)]
-    fusion = PsdfFusion(sampling_std_voxels=0.0)
+    fusion = PsdfFusion(sampling_std_voxels=0.0, occluded_std_ratio=0.0)  # eq. 1 as written
     voxels = fusion.integrate(views)
     z_cam = 0.5 - voxels.coords_world[:, 2]
     trunc = fusion.trunc_m
@@ -174,11 +174,44 @@ def test_eq1_two_measurements_of_one_voxel():
     want_d = ((d1 - z_cam) * b + (d2 - z_cam) * a) / (a + b)  # eq. 1
     assert np.allclose(voxels.mean_m[both], want_d[both], atol=1e-7)
     assert np.allclose(voxels.variance_m2[both], a * b / (a + b), rtol=1e-5)  # eq. 1
+    assert np.allclose(voxels.c_m2, voxels.variance_m2, rtol=1e-5)  # no occlusion term
     # The extracted surface lies where the fused mean is 0 and carries the fused variance.
     cloud = fusion.fuse(views)
     z_surface = 0.5 - (d1 * b + d2 * a) / (a + b)
     assert np.median(cloud.points_world[:, 2]) == pytest.approx(z_surface, abs=5e-5)
     assert np.median(cloud.uncertainty) == pytest.approx(a * b / (a + b), rel=1e-3)
+
+
+def test_a_view_to_which_a_voxel_was_hidden_is_outweighed_by_one_that_saw_it():
+    """Behind its surface a view measured an occlusion: with occluded_std_ratio r its variance
+    grows by (r |d_sens|)^2, so between two surfaces the view that saw the space wins."""
+    a, b = 0.2e-6, 4e-6  # a confident view of a near surface, a noisier one of a far one
+    d1, d2 = 0.500, 0.506
+    views = [_plane_view(d1, a), _plane_view(d2, b)]
+    z_mid = {}
+    for r in (0.0, 1.0, 2.0):
+        fusion = PsdfFusion(sampling_std_voxels=0.0, occluded_std_ratio=r)
+        voxels = fusion.integrate(views)
+        z_cam = 0.5 - voxels.coords_world[:, 2]
+        trunc = fusion.trunc_m
+        both = (voxels.n_views == 2) & (np.abs(d1 - z_cam) < trunc - 1e-4)
+        both &= np.abs(d2 - z_cam) < trunc - 1e-4
+        s1 = a + (r * np.clip(z_cam - d1, 0.0, None)) ** 2
+        s2 = b + (r * np.clip(z_cam - d2, 0.0, None)) ** 2
+        want_d = ((d1 - z_cam) * s2 + (d2 - z_cam) * s1) / (s1 + s2)  # eq. 1
+        assert both.sum() > 100
+        assert np.allclose(voxels.mean_m[both], want_d[both], atol=2e-7), r
+        assert np.allclose(voxels.variance_m2[both], (s1 * s2 / (s1 + s2))[both], rtol=1e-4), r
+        # c: the weighted mean's variance under the sensor variances a and b alone.
+        want_c = (a / s1**2 + b / s2**2) / (1 / s1 + 1 / s2) ** 2
+        assert np.allclose(voxels.c_m2[both], want_c[both], rtol=1e-4), r
+        # The voxels 2 and 4 mm behind the near surface, 4 and 2 mm before the far one.
+        mid = both & (np.abs(z_cam - 0.503) < 1.1e-3)
+        assert mid.sum() > 10
+        z_mid[r] = voxels.mean_m[mid]
+    assert np.all(z_mid[0.0] < -0.0015)  # the confident view's occlusion carves the space
+    assert np.all(z_mid[1.0] > 0.0005)  # the view that saw it wins
+    assert np.median(z_mid[2.0]) > np.median(z_mid[1.0])
 
 
 def _sphere_rig_views(n_views: int, width_px: int = 320, height_px: int = 240):
@@ -241,6 +274,10 @@ def test_invalid_settings_name_the_key():
         PsdfFusion(voxel_size_m=0.0)
     with pytest.raises(ConfigError, match="fusion.sampling_std_voxels"):
         PsdfFusion(sampling_std_voxels=-1.0)
+    with pytest.raises(ConfigError, match="fusion.occluded_std_ratio"):
+        PsdfFusion(occluded_std_ratio=-0.5)
+    with pytest.raises(ConfigError, match="fusion.normal_refine_max_deg"):
+        PsdfFusion(normal_refine_max_deg=120.0)
 
 
 @pytest.mark.parametrize("name", FUSIONS)
@@ -268,4 +305,4 @@ def test_psdf_ignores_zero_and_out_of_range_depth():
         holed.append(_with(v, depth_m=d, depth_var_m2=np.where(d > 0, a, 0.0)))
     part = fusion.integrate(holed)
     assert 0 < len(part.coords_world) < len(full.coords_world)
-    assert np.allclose(part.variance_m2[part.n_views == 2], a * b / (a + b), rtol=1e-5)
+    assert np.allclose(part.c_m2[part.n_views == 2], a * b / (a + b), rtol=1e-5)
