@@ -595,7 +595,7 @@ class BatchClosing:
         normal, and the motion of its touching points toward the pressed posture (world).
 
         Computed in the hand frame, in the reference's order of points and operations, so
-        the numbers agree to the last bit: the library's TSDF clouds lie on a grid, where a
+        the numbers agree to the last bit: the fused clouds come from a voxel grid, where a
         contact point's nearest cloud point (P2 reads it) is often a tie that the last bit
         decides.
         """
