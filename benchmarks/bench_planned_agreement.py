@@ -129,6 +129,9 @@ def overrides_for(cls: str, instance: str, seed: int, sim: str) -> list[str]:
         f"object.instance={instance}",
         f"seed={seed}",
         f"+sim={sim}",
+        # The setup its figures were measured with (docs/benchmarks.md), not today's defaults.
+        "fusion=tsdf",
+        "keypoints=oracle",
         "output.scene_png=false",
         "output.cloud_ply=false",
     ]

@@ -63,6 +63,7 @@ def main(argv: list[str]) -> int:
                 overrides = [
                     f"seed={seed}",
                     f"task={task}",
+                    "keypoints=oracle",  # as its figures were measured (docs/benchmarks.md)
                     "output.scene_png=false",
                     "output.cloud_ply=false",
                     "output.plan=false",

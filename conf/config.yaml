@@ -1,14 +1,16 @@
 # The default trial: a screwdriver on the tray, handed over, seen by 4 cameras, fused with
 # the paper's probabilistic SDF (fusion=tsdf is Open3D's TSDF, the swappable baseline;
-# docs/fusion.md), oracle keypoints, the task model of the class and task (P1 + P2 + P3),
-# executed in the simulator that rendered it.
+# docs/fusion.md), keypoints detected in the colour images by the stacked hourglass and
+# triangulated (keypoints=oracle reads the simulator's ground truth instead, for ablations;
+# docs/keypoints.md), the task model of the class and task (P1 + P2 + P3), executed in the
+# simulator that rendered it.
 # `gripper` and `sim` are not in this list on purpose: the console script adds
 # +gripper=panda and +sim=mujoco when the command line chooses none (see docs/config.md).
 defaults:
   - taskgrasp_schema
   - executor: simulator
   - fusion: psdf
-  - keypoints: oracle
+  - keypoints: hourglass
   - constraints: task_model
   - sampling: seeds
   - object: screwdriver

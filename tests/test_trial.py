@@ -75,9 +75,12 @@ def test_smoke_trial_on_mujoco_writes_every_output(smoke_run):
     assert s["total"] == pytest.approx(0.25 * s["P1"] + 0.25 * s["P2"] + 0.5 * s["P3"])
     tm = result["task_model"]
     assert tm["model"] == "screwdriver/handover" and tm["seeds"] == "task"
-    assert result["keypoints_source"] == "ground_truth"
+    # The default detects the keypoints in the images; the truth is written beside them.
+    assert result["keypoints_source"] == "detector"
     assert set(result["keypoints_truth"]) == {"handle_start", "handle_end", "tip"}
-    assert result["keypoints"] == result["keypoints_truth"]  # the noiseless oracle
+    for name, xyz in result["keypoints"].items():
+        err = np.linalg.norm(np.subtract(xyz, result["keypoints_truth"][name]))
+        assert err < 0.015, (name, err)
     assert result["judgements"]["handover"]["suitable"] == result["task_suitable"]
     ex = result["execution"]
     _keys(ex, "stable", "final_height_m")

@@ -407,9 +407,11 @@ def test_shipped_model_on_a_mujoco_render_of_a_held_out_instance():
     assert len(kp.names) >= 2, kp.missing
     err_m = [np.linalg.norm(kp.position(n) - truth.position(n)) for n in kp.names]
     # A sanity bound, not the accuracy target (benchmarks/bench_keypoints.py measures that):
-    # the shipped model's median is ~1-2 cm; an untrained or channel-swapped one is off by
-    # 6-12 cm. One keypoint may be a gross outlier (the thin shaft's tip often is).
-    assert float(np.median(err_m)) < 0.03, dict(zip(kp.names, err_m, strict=True))
+    # the shipped model's median on screwdrivers is ~1.2 mm (95th percentile ~3 mm); an
+    # untrained or channel-swapped one is off by 6-12 cm, the first short-trained one by 1-2 cm.
+    assert len(kp.names) == 3, kp.missing
+    assert float(np.median(err_m)) < 0.006, dict(zip(kp.names, err_m, strict=True))
+    assert float(np.max(err_m)) < 0.015, dict(zip(kp.names, err_m, strict=True))
     assert np.all((kp.confidence > 0) & (kp.confidence <= 1))
     assert all(kp.names[a] in obj.keypoint_names for a, _ in kp.links)
     assert math.isfinite(float(np.sum(kp.confidence)))
