@@ -124,12 +124,15 @@ class PandaGripper:
         self.contact_inset_m = contact_inset_m
         self.below_support_tol_m = below_support_tol_m
         self._columns_of: tuple[SurfaceCloud, Float] | None = None
+        # Why the last close_on returned None ("no contact", "collision"); "" after a grasp.
+        self.last_rejection = ""
 
     def close_on(
         self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
     ) -> Grasp | None:
-        """Close along the eigengrasp from fully open; None if it does not make two contacts,
-        or the open hand collides with the cloud.
+        """Close along the eigengrasp from fully open; None if it does not make two contacts
+        (``last_rejection`` "no contact"), or the open hand collides with the cloud
+        ("collision").
 
         ``T_world_gripper`` is the open hand's pose. If the +y finger would start inside the
         object, the open hand first backs off along +y (at most ``max_backoff_m``), as the
@@ -139,6 +142,13 @@ class PandaGripper:
         levels its closing axis (at most ``max_level_deg``) and retreats again.
         """
         T = np.asarray(T_world_gripper, dtype=np.float64)
+        self.last_rejection = ""
+        grasp = self._close_retreating(cloud, T, support_z_m)
+        if grasp is not None:
+            self.last_rejection = ""
+        return grasp
+
+    def _close_retreating(self, cloud: SurfaceCloud, T: Float, support_z_m: float) -> Grasp | None:
         if self.below_support_tol_m is None:
             valid = np.ones(len(cloud), dtype=bool)
         else:
@@ -197,6 +207,11 @@ class PandaGripper:
         face = T[:3, 3] + half * T[:3, 1]
         return make_pose(np.column_stack([np.cross(y, z), y, z]), face - half * y)
 
+    def _reject(self, reason: str) -> None:
+        """Record why a closing failed (``last_rejection``, read by the sampler)."""
+        self.last_rejection = reason
+        return None
+
     def _lowest_z(self, grasp: Grasp) -> float:
         """Lowest world z of the pre-shaped hand's boxes."""
         q = grasp.pregrasp_joint_positions
@@ -210,7 +225,7 @@ class PandaGripper:
         # rows come out of the transform exactly as from the whole cloud's.
         keep = _in_slabs(self._columns(cloud), T, self._slabs())
         if len(keep) < 2:  # a lone row would take numpy's vector path; two points are no grasp
-            return None
+            return self._reject("no contact")
         points_world = cloud.points_world[keep]
         p = transform_points(invert(T), points_world)
         p[~valid[keep]] = np.inf  # outside every box and every footprint
@@ -221,8 +236,8 @@ class PandaGripper:
             np.abs(p[:, 2] - pad.center[2]) <= hz + self.collision_margin_m
         )
         shift = self._backoff(p[in_footprint, 1], w_open / 2.0, 2.0 * hy)
-        if shift is None:
-            return None
+        if shift is None:  # the open +y finger would start inside the object
+            return self._reject("collision")
         p[:, 1] -= shift
         T = T @ make_pose(t=(0.0, shift, 0.0))
         if self.contact_inset_m is None:
@@ -234,12 +249,12 @@ class PandaGripper:
             inner = (dx <= hx - self.contact_inset_m) & (dz <= hz - self.contact_inset_m)
         between = on_pad & (np.abs(p[:, 1]) < w_open / 2.0)
         if np.count_nonzero(between) < 2:
-            return None
+            return self._reject("no contact")
         y = p[between, 1]
         y_max, y_min = float(y.max()), float(y.min())
         width = y_max - y_min
-        if width < 2 * self.contact_band_m:
-            return None
+        if width < 2 * self.contact_band_m:  # both pads would stop on one patch of surface
+            return self._reject("no contact")
         mid = 0.5 * (y_max + y_min)
         # Pre-shape: the hand approaches opened to the object's width plus a margin, so the
         # fingers need room only there (a fully open jaw tilted 12 degrees already reaches
@@ -248,14 +263,14 @@ class PandaGripper:
         p_centred = p - (0.0, mid, 0.0)
         for box in gripper_boxes(pre_w):
             if np.any(points_in_box(p_centred, box, self.collision_margin_m)):
-                return None
+                return self._reject("collision")
         idx = np.flatnonzero(between)
         plus = idx[y >= y_max - self.contact_band_m]
         minus = idx[y <= y_min + self.contact_band_m]
         # A finger that meets the object only with its edge or tip does not hold it.
         plus, minus = plus[inner[plus]], minus[inner[minus]]
         if len(plus) == 0 or len(minus) == 0:
-            return None
+            return self._reject("no contact")
         T_centered = T @ make_pose(t=(0.0, mid, 0.0))
         y_world = T[:3, 1]
         contacts = np.stack([points_world[plus].mean(axis=0), points_world[minus].mean(axis=0)])

@@ -66,10 +66,32 @@ def test_off_centre_open_hand_backs_off_or_collides():
     assert PandaGripper(max_backoff_m=0.0).close_on(cloud, top_down(x=0.465), 0.01) is None
 
 
-def test_too_wide_or_empty_closes_on_nothing():
+def test_too_wide_or_empty_closes_on_nothing_and_says_why():
     wide = box_cloud(size=(0.10, 0.12, 0.04))
-    assert PandaGripper().close_on(wide, top_down(), 0.01) is None  # palm/finger collision
-    assert PandaGripper().close_on(box_cloud(), top_down(y=0.3), 0.01) is None  # air
+    hand = PandaGripper()
+    assert hand.close_on(wide, top_down(), 0.01) is None  # palm/finger collision
+    assert hand.last_rejection == "collision"
+    assert hand.close_on(box_cloud(), top_down(y=0.3), 0.01) is None  # air
+    assert hand.last_rejection == "no contact"
+    assert hand.close_on(box_cloud(), top_down(), 0.01) is not None
+    assert hand.last_rejection == ""
+    stuck = PandaGripper(max_backoff_m=0.0)
+    assert stuck.close_on(box_cloud(), top_down(x=0.465), 0.01) is None
+    assert stuck.last_rejection == "collision"  # the +y finger would start inside the box
+
+
+def test_sampler_counts_the_pandas_rejections_by_reason():
+    # A box wider than the open jaw: every candidate collides or touches only one face.
+    wide = box_cloud(size=(0.10, 0.12, 0.04))
+    ctx = ScoringContext(wide, PandaGripper().spec, 0.01, "handover", "box")
+    from taskgrasp_core.scoring import Scorer
+
+    scorer = Scorer({"contact_angle": ContactAngle()}, {"contact_angle": 1.0}, ctx)
+    gen = SeedSampler(n_seeds=10).generate(
+        wide, PandaGripper(), 0.01, None, scorer, lambda g: True, np.random.default_rng(0)
+    )
+    assert gen.rejected and set(gen.rejected) <= {"collision", "no contact"}
+    assert "no grasp" not in gen.rejected
 
 
 def test_seed_frame_puts_the_body_above():
