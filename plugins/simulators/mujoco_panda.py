@@ -395,6 +395,42 @@ class MujocoPandaBackend:
         body = np.where(geom >= 0, m.geom_bodyid[np.maximum(geom, 0)], -1).astype(np.int64)
         return geom, body
 
+    def light_count(self) -> int:
+        """Number of lights in the current scene (for :meth:`set_lighting`)."""
+        self._require_scene()
+        return int(self._model.nlight)
+
+    def set_lighting(
+        self, directions: Float, diffuse: Float, ambient: float, headlight: float
+    ) -> None:
+        """Change the scene's lights for the renders that follow (training-data generation
+        randomises them; the next :meth:`reset` restores the defaults).
+
+        directions: (L, 3) light directions (normalised here), one per light of the scene.
+        diffuse: (L,) grey diffuse intensity of each light in [0, 1].
+        ambient, headlight: the headlight's ambient and diffuse grey levels in [0, 1].
+        Raises :class:`InputError` naming the argument when a shape or value is wrong.
+        """
+        self._require_scene()
+        m = self._model
+        d = np.asarray(directions, dtype=np.float64)
+        g = np.asarray(diffuse, dtype=np.float64)
+        if d.shape != (m.nlight, 3) or g.shape != (m.nlight,):
+            raise InputError(
+                f"set_lighting: directions {d.shape} and diffuse {g.shape} must be "
+                f"({m.nlight}, 3) and ({m.nlight},), one per light of the scene"
+            )
+        norms = np.linalg.norm(d, axis=1)
+        if not np.all(np.isfinite(d)) or np.any(norms < 1e-9):
+            raise InputError("set_lighting: every light direction must be a finite non-zero vector")
+        for name, v in (("diffuse", g), ("ambient", ambient), ("headlight", headlight)):
+            if not np.all(np.isfinite(v)) or np.any(np.asarray(v) < 0) or np.any(np.asarray(v) > 1):
+                raise InputError(f"set_lighting: {name} {v} must lie in [0, 1]")
+        m.light_dir[:] = d / norms[:, None]
+        m.light_diffuse[:] = np.repeat(g[:, None], 3, axis=1)
+        m.vis.headlight.ambient[:] = ambient
+        m.vis.headlight.diffuse[:] = headlight
+
     def robot_body_ids(self) -> frozenset[int]:
         """Body ids of the Panda in the current model (for :meth:`segmentation`)."""
         self._require_scene()

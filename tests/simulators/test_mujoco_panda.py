@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from taskgrasp_core.cameras import CameraRig
-from taskgrasp_core.errors import ConfigError, UnreachableError
+from taskgrasp_core.errors import ConfigError, InputError, UnreachableError
 from taskgrasp_core.geometry import (
     invert,
     make_pose,
@@ -359,3 +359,34 @@ def test_pad_contact_settings_are_checked_and_time_constant_floored() -> None:
     pads = [p for p in range(m.npair) if m.pair(p).name.startswith("pair_")]
     assert pads and np.allclose(m.pair_solref[pads, 0], 0.01)
     b.close()
+
+
+def test_random_lighting_changes_the_colours_only(backend: MujocoPandaBackend) -> None:
+    from taskgrasp_plugins.keypoints.hourglass.datagen import random_lighting
+
+    backend.reset(box_scene(), seed=3)
+    cam = CameraRig().cameras(SceneLayout())[0]
+    before = backend.render([cam])[0]
+    n = backend.light_count()
+    assert n >= 1
+    dim = dict(directions=np.tile([0.0, 0.0, -1.0], (n, 1)), diffuse=np.full(n, 0.05))
+    backend.set_lighting(**dim, ambient=0.1, headlight=0.05)
+    dark = backend.render([cam])[0]
+    # Same geometry: the mask and depth do not change; the image gets darker.
+    assert np.array_equal(before.mask, dark.mask)
+    assert np.allclose(before.depth_m, dark.depth_m)
+    assert dark.rgb[before.mask].mean() < before.rgb[before.mask].mean() - 20
+    with pytest.raises(InputError, match="one per light"):
+        backend.set_lighting(np.zeros((n + 1, 3)), np.zeros(n + 1), 0.2, 0.2)
+    with pytest.raises(InputError, match="diffuse"):
+        backend.set_lighting(dim["directions"], np.full(n, 2.0), 0.2, 0.2)
+    with pytest.raises(InputError, match="non-zero"):
+        backend.set_lighting(np.zeros((n, 3)), dim["diffuse"], 0.2, 0.2)
+    # The draws stay within what set_lighting accepts and point down; reset restores the lights.
+    for s in range(20):
+        lit = random_lighting(n, np.random.default_rng(s))
+        assert np.all(lit["directions"][:, 2] <= -np.cos(np.radians(70)) + 1e-9)
+        backend.set_lighting(**lit)
+    backend.reset(box_scene(), seed=3)
+    again = backend.render([cam])[0]
+    assert np.abs(again.rgb.astype(int) - before.rgb.astype(int)).mean() < 1.0

@@ -9,10 +9,14 @@ that training never sees the evaluation seeds 0-999) of a class drawn in turn, w
   ``ObjectModel.part_rgba``,
 - ``views_per_scene`` cameras: the four rig views (``CameraRig()``) with azimuth, radius,
   height and target jittered, then extra views at random azimuths,
-- the backend's sensor noise (``sim.depth_noise`` defaults) on the depth.
+- the backend's sensor noise (``sim.depth_noise`` defaults) on the depth,
+- with ``lighting`` (on by default), random lights per scene (:func:`random_lighting`: each
+  of the scene's directional lights turned to a random downward direction and dimmed or
+  brightened, the headlight's ambient and diffuse levels drawn), from a stream of its own so
+  the other draws of a seed do not change with it.
 
-Lighting is not varied in the simulator; the trainer jitters brightness, contrast and colour
-balance of the crops instead (see :mod:`.train`).
+The trainer also jitters brightness, contrast and colour balance of the crops (see
+:mod:`.train`). Part textures are not randomised (plain colours only).
 
 Format: ``DIR/manifest.json`` (classes, keypoint names, settings, shard list) and NPZ shards
 ``DIR/shard_XXXX.npz``, one row per (scene, view) crop, with arrays
@@ -103,6 +107,23 @@ def random_colours(n: int, rng: np.random.Generator) -> np.ndarray:
     return out
 
 
+def random_lighting(n_lights: int, rng: np.random.Generator) -> dict[str, Any]:
+    """Random lights for :meth:`MujocoPandaBackend.set_lighting`: directions within 70 degrees
+    of straight down, diffuse levels in [0.05, 0.7], headlight ambient in [0.1, 0.5] and
+    diffuse in [0.05, 0.45]."""
+    tilt = np.radians(rng.uniform(0.0, 70.0, n_lights))
+    az = rng.uniform(0.0, 2.0 * np.pi, n_lights)
+    directions = np.column_stack(
+        [np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), -np.cos(tilt)]
+    )
+    return dict(
+        directions=directions,
+        diffuse=rng.uniform(0.05, 0.7, n_lights),
+        ambient=float(rng.uniform(0.1, 0.5)),
+        headlight=float(rng.uniform(0.05, 0.45)),
+    )
+
+
 def jittered_cameras(
     layout: SceneLayout,
     rig: CameraRig,
@@ -180,6 +201,7 @@ def generate(
     height_px: int = 360,
     render_px: int | None = 320,
     max_minutes: float | None = None,
+    lighting: bool = True,
 ) -> dict[str, Any]:
     """Render ``n_scenes`` scenes into ``out_dir`` (see the module docstring); resumes after the
     last complete shard. Returns the manifest."""
@@ -206,6 +228,7 @@ def generate(
         width_px=width_px,
         height_px=height_px,
         render_px=render_px,
+        lighting=lighting,
         simulator="mujoco",
     )
     manifest_path = out_dir / "manifest.json"
@@ -241,6 +264,9 @@ def generate(
                 obj = dataclasses.replace(obj, part_rgba=colours)
                 T = pose_on_tray(obj, layout, rng, xy_jitter_m)
                 state = sim.reset(SceneSpec(layout, obj, T), seed)
+                if lighting:
+                    n_lights = sim.light_count()
+                    sim.set_lighting(**random_lighting(n_lights, np.random.default_rng((seed, 1))))
             except Exception as err:  # a generator, reach or divergence failure: skip the draw
                 print(f"scene {i} ({cls}, seed {seed}) skipped: {err}", flush=True)
                 continue
@@ -311,6 +337,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--crop-px", type=int, default=128)
     p.add_argument("--render-px", type=int, default=320, help="0: full rig images")
     p.add_argument("--max-minutes", type=float, default=None)
+    p.add_argument(
+        "--fixed-lighting", action="store_true", help="keep the scene's lights (no randomising)"
+    )
     a = p.parse_args(argv)
     generate(
         a.out,
@@ -320,6 +349,7 @@ def main(argv: list[str] | None = None) -> None:
         crop_px=a.crop_px,
         render_px=a.render_px or None,
         max_minutes=a.max_minutes,
+        lighting=not a.fixed_lighting,
     )
 
 
