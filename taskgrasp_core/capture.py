@@ -217,6 +217,22 @@ def _check_size(
         )
 
 
+def _read_u16(
+    root: Path, f: _Fields, key: str, what: str, frame: str, intr: CameraIntrinsics
+) -> NDArray[Any]:
+    """The 16-bit single-channel PNG named by field ``key`` of a frame, checked against the
+    frame's intrinsics (depth and depth std)."""
+    path = root / f.string(key)
+    raw = _read_png(path, f"{what} of frame {frame!r}", f"{f.prefix}{key}")
+    if raw.ndim != 2 or raw.dtype != np.uint16:
+        raise CaptureError(
+            f"{path}: {what} of frame {frame!r} must be a 16-bit single-channel PNG, got dtype "
+            f"{raw.dtype} shape {raw.shape}"
+        )
+    _check_size(raw, intr, path, frame, what)
+    return raw
+
+
 def load_capture(path: str | os.PathLike[str]) -> Capture:
     """Read and validate the capture folder at ``path`` (docs/capture.md).
 
@@ -283,14 +299,7 @@ def load_capture(path: str | os.PathLike[str]) -> Capture:
                 f"{color.dtype} shape {color.shape}"
             )
         _check_size(color, intr, color_path, name, "colour")
-        depth_path = root / f.string("depth")
-        depth_raw = _read_png(depth_path, f"depth of frame {name!r}", f"{f.prefix}depth")
-        if depth_raw.ndim != 2 or depth_raw.dtype != np.uint16:
-            raise CaptureError(
-                f"{depth_path}: depth of frame {name!r} must be a 16-bit single-channel PNG, "
-                f"got dtype {depth_raw.dtype} shape {depth_raw.shape}"
-            )
-        _check_size(depth_raw, intr, depth_path, name, "depth")
+        depth_raw = _read_u16(root, f, "depth", "depth", name, intr)
         depth, fault = clean_depth(depth_raw.astype(np.float64) * depth_scale)
         faults[name] = fault
         if f.has("mask"):
@@ -305,14 +314,7 @@ def load_capture(path: str | os.PathLike[str]) -> Capture:
             mask = np.zeros(depth.shape, bool)
             has_masks.append(False)
         if f.has("depth_std"):
-            std_path = root / f.string("depth_std")
-            s_raw = _read_png(std_path, f"depth std of frame {name!r}", f"{f.prefix}depth_std")
-            if s_raw.ndim != 2 or s_raw.dtype != np.uint16:
-                raise CaptureError(
-                    f"{std_path}: depth std of frame {name!r} must be a 16-bit single-channel "
-                    f"PNG, got dtype {s_raw.dtype} shape {s_raw.shape}"
-                )
-            _check_size(s_raw, intr, std_path, name, "depth std")
+            s_raw = _read_u16(root, f, "depth_std", "depth std", name, intr)
             var = (s_raw.astype(np.float64) * std_scale) ** 2
             std_given.append(True)
         else:
