@@ -27,6 +27,17 @@ FINGER_ACTUATOR = "act_fingers"
 # object's top by this plus ``transit_clearance_m``.
 FINGERTIP_REACH_M = 0.112
 MAX_WIDTH_M = 2 * FINGER_MAX_M
+# Force-controlled grasp (the Franka Hand's grasp()): the closing drives the width servo's
+# target this many times (grip force / kp) past fully closed, so once the pads touch the
+# servo saturates at the grip force whatever the width, down to zero (1 would be exactly
+# the grip force at zero width; 1.5 keeps it saturated through the servo's damping).
+SQUEEZE_FACTOR = 1.5
+
+
+def squeeze_m(grip_force_n: float, kp_n_m: float) -> float:
+    """How far past fully closed (m) the force-controlled closing drives the width target:
+    ``SQUEEZE_FACTOR * grip_force_n / kp_n_m`` (21 mm for 70 N at 5,000 N/m)."""
+    return SQUEEZE_FACTOR * grip_force_n / kp_n_m
 
 
 def add_panda_fingers(
@@ -36,7 +47,8 @@ def add_panda_fingers(
 
     The URDF's mimic joint: finger 2 follows finger 1. One position actuator drives the
     opening width q1 + q2 through a fixed tendon, so its force (clamped to the grip force)
-    is the force each pad presses with.
+    is the force each pad presses with. Its target may go :func:`squeeze_m` below zero: the
+    grasp is force-controlled, as the Franka Hand's (see :class:`MujocoPandaFingers`).
     """
     for name in FINGER_JOINTS:
         joint = spec.joint(name)
@@ -58,18 +70,29 @@ def add_panda_fingers(
     act = spec.add_actuator(name=FINGER_ACTUATOR, target=FINGER_TENDON)
     act.trntype = mujoco.mjtTrn.mjTRN_TENDON
     act.set_to_position(kp=kp_n_m, kv=kv_n_s_m)
-    act.ctrlrange = [0.0, MAX_WIDTH_M]
+    act.ctrlrange = [-squeeze_m(grip_force_n, kp_n_m), MAX_WIDTH_M]
     act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     act.forcerange = [-grip_force_n, grip_force_n]
     act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
 
 class MujocoPandaFingers:
-    """The fingers of one compiled model: width command and reading, force limit, contacts."""
+    """The fingers of one compiled model: width command and reading, force limit, contacts.
+
+    Two commands, as the Franka Hand's ``move()`` and ``grasp()``: :meth:`command_width` is a
+    position command (the 5,000 N/m servo reaches a width, pushing with at most the grip
+    force); :meth:`command_closing` is the force-controlled grasp. Its target runs from the
+    pre-shape past fully closed to :func:`squeeze_m` below zero, so once the pads meet the
+    object the servo is saturated and each pad presses with the grip force at any width. A
+    width target of 0 would press a 3 mm wall with 5,000 x 0.003 = 15 N only (docs/objects.md,
+    "Hard shapes"); the real hand applies its set force (up to 70 N continuous) at any width.
+    """
 
     def __init__(self, model: Any) -> None:
         self.qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in FINGER_JOINTS])
         self.act = model.actuator(FINGER_ACTUATOR).id
+        self._kp_n_m = float(model.actuator_gainprm[self.act, 0])
+        self._squeeze_m = squeeze_m(float(model.actuator_forcerange[self.act, 1]), self._kp_n_m)
         self.geoms: list[set[int]] = [
             set(np.flatnonzero(model.geom_bodyid == model.body(b).id).tolist())
             for b in FINGER_BODIES
@@ -82,8 +105,11 @@ class MujocoPandaFingers:
         data.ctrl[self.act] = MAX_WIDTH_M
 
     def set_force_limit(self, model: Any, force_n: float) -> None:
-        """Clamp the width actuator (the force each pad presses with) to ``force_n``."""
+        """Clamp the width actuator (the force each pad presses with) to ``force_n``; the
+        closing's target goes far enough past closed to press with it."""
         model.actuator_forcerange[self.act] = (-force_n, force_n)
+        self._squeeze_m = squeeze_m(force_n, self._kp_n_m)
+        model.actuator_ctrlrange[self.act, 0] = -self._squeeze_m
 
     def command_preshape(self, data: Any, grasp: Grasp) -> None:
         """Open to the grasp's pre-shape (the sum of its two finger joints)."""
@@ -92,8 +118,11 @@ class MujocoPandaFingers:
         self.command_width(data, self._open_w)
 
     def command_closing(self, data: Any, s: float) -> None:
-        """Width a fraction ``s`` (0..1) of the way from the pre-shape to fully closed."""
-        self.command_width(data, self._open_w * (1.0 - min(max(s, 0.0), 1.0)))
+        """The force-controlled grasp, a fraction ``s`` (0..1) of the way: the width target
+        runs from the pre-shape to :func:`squeeze_m` below closed (at ``s = 1`` each pad
+        presses with the grip force at any width)."""
+        s = min(max(s, 0.0), 1.0)
+        data.ctrl[self.act] = self._open_w - s * (self._open_w + self._squeeze_m)
 
     def command_width(self, data: Any, width_m: float) -> None:
         """Target opening between the pads (m), clamped to the hand's range."""

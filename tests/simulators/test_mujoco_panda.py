@@ -51,15 +51,17 @@ YAW_RAD = 0.3
 CENTER_XY_M = (0.5, 0.02)
 
 
-def box_object(mass_kg: float = 0.15, friction: float = 0.8) -> ObjectModel:
+def box_object(
+    mass_kg: float = 0.15, friction: float = 0.8, size_m: np.ndarray = SIZE_M
+) -> ObjectModel:
     """A box with its frame at the centre: one hull (its corners), one part, two end keypoints."""
-    hx, hy, hz = HALF_M
+    hx, hy, hz = np.asarray(size_m) / 2
     V = np.array(
         [[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
     )
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
     F = np.array([tri for a, b, c, d in quads for tri in ((a, b, c), (a, c, d))])
-    sx, sy, sz = SIZE_M
+    sx, sy, sz = size_m
     inertia = mass_kg / 12 * np.diag([sy**2 + sz**2, sx**2 + sz**2, sx**2 + sy**2])
     return ObjectModel(
         class_name="box",
@@ -347,6 +349,52 @@ def test_object_leaving_the_scene_is_caught_where_it_happens() -> None:
     z_m = float(result.reason.split("z = ")[1].split(" m")[0])
     assert LAYOUT.table_top_z_m - 0.5 < z_m < LAYOUT.table_top_z_m - 0.05
     assert "hold" not in result.phase_times_s and "lift" not in result.phase_times_s
+    b.close()
+
+
+def _finger_normal_forces_n(b: MujocoPandaBackend) -> list[float]:
+    """Sum of the normal forces of each finger's contacts with the object (N)."""
+    import mujoco
+
+    m, d = b._model, b._data
+    f6 = np.zeros(6)
+    per = [0.0] * len(b._fingers.geoms)
+    for k in range(d.ncon):
+        g1, g2 = int(d.contact.geom1[k]), int(d.contact.geom2[k])
+        for f, geoms in enumerate(b._fingers.geoms):
+            if (g1 in geoms and g2 in b._obj_geoms) or (g2 in geoms and g1 in b._obj_geoms):
+                mujoco.mj_contactForce(m, d, k, f6)
+                per[f] += float(f6[0])
+    return per
+
+
+@pytest.mark.parametrize("grip_force_n", [70.0, 40.0])
+def test_grasp_presses_a_thin_plate_with_the_grip_force(grip_force_n: float) -> None:
+    """Force-controlled closing (the Franka Hand's grasp()): a 3 mm plate held up between the
+    pads is pressed with the set grip force by each pad. A width servo aimed at 0 would press
+    with 5,000 N/m x 3 mm = 15 N only."""
+    size = np.array([0.003, 0.06, 0.03])
+    obj = box_object(mass_kg=0.05, size_m=size)
+    T0 = make_pose(rot_z(YAW_RAD), (*CENTER_XY_M, LAYOUT.support_z_m + size[2] / 2 + 0.001))
+    b = MujocoPandaBackend(depth_noise={"enabled": False}, grip_force_n=grip_force_n)
+    T = b.reset(SceneSpec(LAYOUT, obj, T0), seed=0).T_world_obj
+    y = T[:3, 0]
+    z = np.array([0.0, 0.0, -1.0])
+    p = T[:3, 3].copy()
+    p[2] = LAYOUT.support_z_m + 0.022  # fingertips 13 mm above the tray, pads on the plate
+    empty = np.zeros((0, 3))
+    g = panda_grasp(
+        make_pose(np.column_stack([np.cross(y, z), y, z]), p),
+        0.003,
+        empty,
+        empty,
+        empty,
+        pregrasp_opening_m=0.023,
+    )
+    result = b.execute(g, panda_gripper_spec(), ExecutionProtocol(hold_time_s=1.0))
+    assert result.stable, result.reason
+    per_finger = _finger_normal_forces_n(b)
+    assert per_finger == pytest.approx([grip_force_n] * 2, rel=0.15), per_finger
     b.close()
 
 
