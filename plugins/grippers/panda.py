@@ -90,6 +90,14 @@ class PandaGripper:
             requires its contact patch to reach this far inside the pad's edges, so a pad that
             would touch a thin object only with its tip or side edge (a spoon's handle under a
             tilted jaw) is no grasp.
+        pad_length_m: ours: the length of the flat gripping pad at each fingertip (the
+            Franka finger's inner face is flat only over its last 17.4 mm; above that it falls
+            back by up to 2.5 mm toward the joint, panda_spec.py). A number requires each
+            contact patch to lie on that pad (``contact_inset_m`` inside its upper edge too),
+            so a jaw whose pads miss a thin wall and touch its top edge with the recessed
+            part of a finger is no grasp. Checked where the hand ends up, after the retreat
+            and levelling (which look for that place with the whole face). None: the whole
+            inner face grips.
         below_support_tol_m: cloud points more than this below the support plane are ignored
             when closing: the object cannot be there, they are fusion artefacts (a TSDF
             leaves up to 10 mm of surface below the tray floor under a flat object). None
@@ -110,6 +118,7 @@ class PandaGripper:
         support_clearance_m: Annotated[float, Range(0.0, 0.05)] = 0.004,
         max_level_deg: Annotated[float, Range(0.0, 90.0)] = 0.0,
         contact_inset_m: Annotated[float, Range(0.0, 0.008)] | None = None,
+        pad_length_m: Annotated[float, Range(0.0, 0.06, low_open=True)] | None = None,
         below_support_tol_m: Annotated[float, Range(0.0, 0.1)] | None = None,
     ) -> None:
         self.spec = panda_gripper_spec(max_force_n)
@@ -122,6 +131,7 @@ class PandaGripper:
         self.support_clearance_m = support_clearance_m
         self.max_level_rad = float(np.radians(max_level_deg))
         self.contact_inset_m = contact_inset_m
+        self.pad_length_m = pad_length_m
         self.below_support_tol_m = below_support_tol_m
         self._columns_of: tuple[SurfaceCloud, Float] | None = None
         # Why the last close_on returned None ("no contact", "collision"); "" after a grasp.
@@ -143,16 +153,22 @@ class PandaGripper:
         """
         T = np.asarray(T_world_gripper, dtype=np.float64)
         self.last_rejection = ""
-        grasp = self._close_retreating(cloud, T, support_z_m)
-        if grasp is not None:
-            self.last_rejection = ""
-        return grasp
-
-    def _close_retreating(self, cloud: SurfaceCloud, T: Float, support_z_m: float) -> Grasp | None:
         if self.below_support_tol_m is None:
             valid = np.ones(len(cloud), dtype=bool)
         else:
             valid = cloud.points_world[:, 2] >= support_z_m - self.below_support_tol_m
+        grasp = self._close_retreating(cloud, T, support_z_m, valid)
+        if grasp is not None and self.pad_length_m is not None:
+            # Where the hand ends up (after any retreat or levelling) its pads must grip:
+            # closed again from there with only the fingertip pads counting as contact.
+            grasp = self._close(cloud, grasp.T_world_gripper, valid, pads_only=True)
+        if grasp is not None:
+            self.last_rejection = ""
+        return grasp
+
+    def _close_retreating(
+        self, cloud: SurfaceCloud, T: Float, support_z_m: float, valid: NDArray[np.bool_]
+    ) -> Grasp | None:
         grasp = self._close(cloud, T, valid)
         if grasp is None:
             return None
@@ -219,7 +235,9 @@ class PandaGripper:
         corners = np.concatenate([box_corners(b) for b in gripper_boxes(opening)])
         return float(transform_points(grasp.T_world_gripper, corners)[:, 2].min())
 
-    def _close(self, cloud: SurfaceCloud, T: Float, valid: NDArray[np.bool_]) -> Grasp | None:
+    def _close(
+        self, cloud: SurfaceCloud, T: Float, valid: NDArray[np.bool_], pads_only: bool = False
+    ) -> Grasp | None:
         # Only points in the slab of the hand's boxes across x and along z can stop a finger
         # or collide: the rest of the cloud is dropped before the full transform. The kept
         # rows come out of the transform exactly as from the whole cloud's.
@@ -247,6 +265,9 @@ class PandaGripper:
             dx, dz = np.abs(p[:, 0] - pad.center[0]), np.abs(p[:, 2] - pad.center[2])
             on_pad = (dx <= hx) & (dz <= hz)
             inner = (dx <= hx - self.contact_inset_m) & (dz <= hz - self.contact_inset_m)
+        if pads_only and self.pad_length_m is not None:  # only the pad at the fingertip grips
+            tip_z = pad.center[2] + hz
+            inner &= p[:, 2] >= tip_z - self.pad_length_m + (self.contact_inset_m or 0.0)
         between = on_pad & (np.abs(p[:, 1]) < w_open / 2.0)
         if np.count_nonzero(between) < 2:
             return self._reject("no contact")

@@ -277,3 +277,19 @@ def test_table_filter_lets_fingertips_touch_but_not_the_palm():
     )
     assert not TableClearance(fingertip_clearance_m=-0.01)(side, ctx)
     assert TableClearance(clearance_m=-0.01, fingertip_clearance_m=0.003)(side, ctx)
+
+
+def test_only_the_pad_at_the_fingertip_grips():
+    # A 5 mm plate (the planner needs 2 contact bands, 4 mm, between the pads) held 60-80 mm
+    # above the support (z of its cloud): with the TCP 12 mm below it, the pads (the last 17.4 mm of the fingers) pass under the plate and only the
+    # recessed part of the fingers above them reaches it.
+    cloud = box_cloud(size=(0.005, 0.06, 0.02), centre=(0.5, 0.0, 0.07))
+    T = top_down(x=0.5, y=0.0, z=0.06 - 0.012)
+    whole_face = PandaGripper(max_retreat_m=0.0, contact_inset_m=0.002)
+    assert whole_face.close_on(cloud, T, support_z_m=0.0) is not None
+    pad_only = PandaGripper(max_retreat_m=0.0, contact_inset_m=0.002, pad_length_m=0.0174)
+    assert pad_only.close_on(cloud, T, support_z_m=0.0) is None
+    assert pad_only.last_rejection == "no contact"
+    # With the TCP level with the plate's middle the pads are on it: a grasp.
+    g = pad_only.close_on(cloud, top_down(x=0.5, y=0.0, z=0.07), support_z_m=0.0)
+    assert g is not None and _width(g) == pytest.approx(0.005, abs=1e-6)
