@@ -293,3 +293,18 @@ def test_only_the_pad_at_the_fingertip_grips():
     # With the TCP level with the plate's middle the pads are on it: a grasp.
     g = pad_only.close_on(cloud, top_down(x=0.5, y=0.0, z=0.07), support_z_m=0.0)
     assert g is not None and _width(g) == pytest.approx(0.005, abs=1e-6)
+
+
+def test_pads_are_checked_where_the_hand_ends_up():
+    # The flat plate of the levelling test: sampled, the fingers reach below the support and
+    # the plate lies against their recessed part; retreated and levelled, it is on the pads.
+    support = 0.01
+    cloud = plate_cloud(thickness=0.006, support_z=support)
+    edge = np.array([0.5, 0.02, support + 0.004])
+    T = seed_frame(edge, np.array([0.0, math.sqrt(0.5), math.sqrt(0.5)]), 0.0)
+    T = T @ make_pose(t=(0.0, -(0.04 - 0.004), 0.0))
+    gripper = PandaGripper(**FLAT, pad_length_m=0.0174)
+    assert gripper._close(cloud, T, np.ones(len(cloud), bool), pads_only=True) is None
+    g = gripper.close_on(cloud, T, support)
+    assert g is not None and _width(g) == pytest.approx(0.04, abs=1e-6)
+    assert g.T_world_gripper[2, 3] - 0.0088 == pytest.approx(support, abs=1e-3)
