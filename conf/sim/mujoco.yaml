@@ -39,6 +39,7 @@ render_max_width_px: 1280
 render_max_height_px: 720
 znear_m: 0.01
 zfar_m: 5.0
+part_textures: false  # object parts get texture coordinates and a texture slot (keypoint training data)
 depth_noise:
   x_res_px: 1280
   hfov_deg: 65.0

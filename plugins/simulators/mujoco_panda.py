@@ -76,10 +76,13 @@ from taskgrasp_plugins.simulators.mujoco_hand import (
 from taskgrasp_plugins.simulators.mujoco_scene import (
     INTEGRATORS,
     OBJECT_BODY,
+    PART_TEXTURE_PX,
     RENDER_CAMERA,
     PhysicsSettings,
     build_spec,
     compile_spec,
+    part_geom_name,
+    part_texture_name,
 )
 from taskgrasp_plugins.simulators.rendering import IdealRender, render_views
 from taskgrasp_plugins.simulators.scene import check_object_placement, keypoints_at
@@ -179,6 +182,7 @@ class MujocoPandaBackend:
         znear_m: Annotated[float, Range(0.0, 1.0, low_open=True)] = 0.01,
         zfar_m: Annotated[float, Range(0.0, 100.0, low_open=True)] = 5.0,
         depth_noise: Mapping[str, Any] | None = None,
+        part_textures: bool = False,
     ) -> None:
         if integrator not in INTEGRATORS:
             raise ConfigError(
@@ -238,6 +242,7 @@ class MujocoPandaBackend:
             render_max_height_px=int(render_max_height_px),
             znear_m=float(znear_m),
             zfar_m=float(zfar_m),
+            part_textures=bool(part_textures),
         )
         self._grip_force_n = common.grip_force_n
         self._settle_time_s = common.settle_time_s
@@ -430,6 +435,54 @@ class MujocoPandaBackend:
         m.light_diffuse[:] = np.repeat(g[:, None], 3, axis=1)
         m.vis.headlight.ambient[:] = ambient
         m.vis.headlight.diffuse[:] = headlight
+
+    def set_part_textures(self, images: Sequence[NDArray[np.uint8] | None]) -> None:
+        """Paint the object's parts for the renders that follow (training-data generation
+        randomises them; the next :meth:`reset` restores plain part colours).
+
+        images: one entry per part of the scene's object, in ``part_names`` order: an
+            (S, S, 3) uint8 RGB image (S = ``PART_TEXTURE_PX``) replaces the part's colour,
+            None keeps it plain.
+        Needs ``part_textures=True`` (parts get texture coordinates only then). Raises
+        :class:`InputError` naming the part when an entry has the wrong shape or type.
+        """
+        self._require_scene()
+        assert self._scene is not None
+        if not self._settings.part_textures:
+            raise InputError(
+                "set_part_textures: the backend was built with part_textures=False; "
+                "construct it with part_textures=True"
+            )
+        m, mj = self._model, self._mj
+        names = self._scene.object.part_names
+        if len(images) != len(names):
+            raise InputError(
+                f"set_part_textures: expected {len(names)} images (one per part {names}), "
+                f"got {len(images)}"
+            )
+        side = PART_TEXTURE_PX
+        for p, (part, image) in enumerate(zip(names, images, strict=True)):
+            geom = mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, part_geom_name(part))
+            tex = mj.mj_name2id(m, mj.mjtObj.mjOBJ_TEXTURE, part_texture_name(p))
+            if geom < 0 or tex < 0:  # a part without faces has no geom
+                continue
+            if image is None:
+                pixels = np.full((side, side, 3), 255, np.uint8)
+                m.geom_rgba[geom] = self._scene.object.part_rgba[p]
+            else:
+                pixels = np.asarray(image)
+                if pixels.shape != (side, side, 3) or pixels.dtype != np.uint8:
+                    raise InputError(
+                        f"set_part_textures: part {part!r}: expected a ({side}, {side}, 3) "
+                        f"uint8 image, got {pixels.shape} {pixels.dtype}"
+                    )
+                m.geom_rgba[geom] = (1.0, 1.0, 1.0, 1.0)
+            adr = int(m.tex_adr[tex])
+            m.tex_data[adr : adr + pixels.size] = pixels.reshape(-1)
+        # The renderers uploaded the old textures; new ones upload the model's.
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
 
     def robot_body_ids(self) -> frozenset[int]:
         """Body ids of the Panda in the current model (for :meth:`segmentation`)."""

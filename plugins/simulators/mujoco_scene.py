@@ -56,6 +56,9 @@ GROUP_OBJECT_VISUAL = 2
 GROUP_COLLISION = 3
 
 RENDER_CAMERA = "render_cam"
+# Side of the square texture every object part carries (white unless training-data
+# generation writes a pattern into it, MujocoPandaBackend.set_part_textures).
+PART_TEXTURE_PX = 64
 OBJECT_BODY = "object"
 # Efforts (N m) of panda.urdf's arm joints, used as actuator force ranges.
 ARM_EFFORT_NM: tuple[float, ...] = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
@@ -96,6 +99,7 @@ class PhysicsSettings:
     render_max_height_px: int
     znear_m: float
     zfar_m: float
+    part_textures: bool = False
 
 
 def _robot_urdf_xml(hand: GripperSpec | None = None) -> str:
@@ -225,6 +229,51 @@ def _add_environment(spec: Any, mujoco: Any, layout: SceneLayout, friction: floa
     cam.pos = [1.0, 0.0, 1.0]
 
 
+def part_geom_name(part: str) -> str:
+    """Name of the visual geom of the object's part ``part``."""
+    return f"object_visual_{part}"
+
+
+def part_texture_name(index: int) -> str:
+    """Name of the texture of the object's part number ``index``."""
+    return f"object_part_{index}"
+
+
+def part_texcoords(vertices: np.ndarray) -> np.ndarray:
+    """(V, 2) texture coordinates of a part: its vertices projected on the part's two main
+    axes (PCA), divided by its longest extent, so a texture keeps square texels and covers
+    the part once along its length."""
+    centred = vertices - vertices.mean(axis=0)
+    if len(vertices) < 3:
+        return np.zeros((len(vertices), 2))
+    _, _, axes = np.linalg.svd(centred, full_matrices=False)
+    uv = centred @ axes[:2].T
+    uv -= uv.min(axis=0)
+    extent = float(uv.max()) if uv.size else 0.0
+    return uv / extent if extent > 0 else uv
+
+
+def _add_part_texture(spec: Any, mujoco: Any, mesh: Any, vertices: np.ndarray, index: int) -> str:
+    """Give a part's visual mesh texture coordinates and a white texture (the part colour
+    times one) that :meth:`MujocoPandaBackend.set_part_textures` overwrites; returns the
+    material's name. Only with ``part_textures``: MuJoCo shades a mesh with texture
+    coordinates slightly differently at sharp edges, and trials keep the plain look."""
+    mesh.usertexcoord = part_texcoords(vertices).reshape(-1).tolist()
+    tex = spec.add_texture(
+        name=part_texture_name(index),
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        width=PART_TEXTURE_PX,
+        height=PART_TEXTURE_PX,
+        nchannel=3,
+    )
+    tex.data = bytes([255]) * (PART_TEXTURE_PX * PART_TEXTURE_PX * 3)
+    material = spec.add_material(name=f"object_part_{index}")
+    textures = list(material.textures)
+    textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = tex.name
+    material.textures = textures
+    return str(material.name)
+
+
 def _add_object(
     spec: Any,
     mujoco: Any,
@@ -281,9 +330,14 @@ def _add_object(
         # A part is an open surface; shell inertia is defined for it (it is not used: the
         # body's inertia is explicit).
         mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
-        geom = body.add_geom(name=f"object_visual_{part}")
+        material = None
+        if settings.part_textures:
+            material = _add_part_texture(spec, mujoco, mesh, obj.vertices_obj[used], p)
+        geom = body.add_geom(name=part_geom_name(part))
         geom.type = mujoco.mjtGeom.mjGEOM_MESH
         geom.meshname = mesh.name
+        if material is not None:
+            geom.material = material
         geom.contype = geom.conaffinity = 0
         geom.group = GROUP_OBJECT_VISUAL
         geom.rgba = [float(c) for c in obj.part_rgba[p]]

@@ -390,3 +390,54 @@ def test_random_lighting_changes_the_colours_only(backend: MujocoPandaBackend) -
     backend.reset(box_scene(), seed=3)
     again = backend.render([cam])[0]
     assert np.abs(again.rgb.astype(int) - before.rgb.astype(int)).mean() < 1.0
+
+
+def test_part_textures_paint_the_part_and_reset_restores_it() -> None:
+    from taskgrasp_plugins.keypoints.hourglass.datagen import random_texture, random_textures
+    from taskgrasp_plugins.simulators.mujoco_scene import PART_TEXTURE_PX, part_texcoords
+
+    b = MujocoPandaBackend(depth_noise={"enabled": False}, part_textures=True)
+    b.reset(box_scene(), seed=3)
+    cam = CameraRig().cameras(SceneLayout())[0]
+    plain = b.render([cam])[0]
+    # A white texture: the box is its red part colour, as without textures.
+    red = plain.rgb[plain.mask].astype(float).mean(axis=0)
+    assert red[0] > red[1] + 40 and red[0] > red[2] + 40
+    green = np.zeros((PART_TEXTURE_PX, PART_TEXTURE_PX, 3), np.uint8)
+    green[..., 1] = 200
+    b.set_part_textures([green])
+    painted = b.render([cam])[0]
+    assert np.array_equal(plain.mask, painted.mask)
+    g = painted.rgb[plain.mask].astype(float).mean(axis=0)
+    assert g[1] > g[0] + 40 and g[1] > g[2] + 40
+    # A striped texture makes the part's pixels vary, not one shade.
+    stripes = np.zeros_like(green)
+    stripes[:, ::8] = 255
+    stripes[:, 1::8] = 255
+    b.set_part_textures([stripes])
+    striped = b.render([cam])[0]
+    assert striped.rgb[plain.mask].astype(float).std(axis=0).max() > 30
+    b.set_part_textures([None])
+    again = b.render([cam])[0]
+    assert np.abs(again.rgb.astype(int) - plain.rgb.astype(int)).mean() < 1.0
+    with pytest.raises(InputError, match="one per part"):
+        b.set_part_textures([green, green])
+    with pytest.raises(InputError, match="'body'.*uint8"):
+        b.set_part_textures([green.astype(np.float32)])
+    b.close()
+    # Without part_textures the call names the setting.
+    backend = MujocoPandaBackend(depth_noise={"enabled": False})
+    backend.reset(box_scene(), seed=3)
+    with pytest.raises(InputError, match="part_textures=True"):
+        backend.set_part_textures([green])
+    backend.close()
+    # Texture coordinates: square texels, the part's longest side maps to [0, 1].
+    uv = part_texcoords(box_object().vertices_obj)
+    assert uv.min() == pytest.approx(0.0) and uv.max() == pytest.approx(1.0)
+    # The draws: seeded, the right shape, some plain parts.
+    a = random_textures(8, np.random.default_rng(4))
+    assert all(x is None or x.shape == (64, 64, 3) for x in a)
+    b_again = random_textures(8, np.random.default_rng(4))
+    assert [x is None for x in a] == [x is None for x in b_again]
+    kinds = {random_texture(32, np.random.default_rng(s)).std() > 5 for s in range(20)}
+    assert kinds == {True}

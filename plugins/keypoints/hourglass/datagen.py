@@ -15,8 +15,12 @@ that training never sees the evaluation seeds 0-999) of a class drawn in turn, w
   brightened, the headlight's ambient and diffuse levels drawn), from a stream of its own so
   the other draws of a seed do not change with it.
 
+- with ``textures`` > 0 (0.6 by default), that share of the parts painted with a random
+  pattern (:func:`random_texture`: stripes, checks, blotches, grain or wood rings between two
+  random colours, mapped on the part's two main axes), the rest plain, from a stream of its own.
+
 The trainer also jitters brightness, contrast and colour balance of the crops (see
-:mod:`.train`). Part textures are not randomised (plain colours only).
+:mod:`.train`).
 
 Format: ``DIR/manifest.json`` (classes, keypoint names, settings, shard list) and NPZ shards
 ``DIR/shard_XXXX.npz``, one row per (scene, view) crop, with arrays
@@ -44,6 +48,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from taskgrasp_core.cameras import CameraRig
@@ -105,6 +110,50 @@ def random_colours(n: int, rng: np.random.Generator) -> np.ndarray:
             rng.uniform(), rng.uniform(0.2, 1.0), rng.uniform(0.25, 1.0)
         )
     return out
+
+
+TEXTURE_PATTERNS = ("stripes", "checker", "blotches", "grain", "wood")
+
+
+def random_texture(side_px: int, rng: np.random.Generator) -> np.ndarray:
+    """(side, side, 3) uint8 pattern between two random colours: stripes or checks of a
+    random period and angle, smooth blotches, fine grain (moulded or rubber surfaces) or
+    wood-like rings, each picked with equal chance."""
+    kind = TEXTURE_PATTERNS[int(rng.integers(len(TEXTURE_PATTERNS)))]
+    c1, c2 = random_colours(2, rng)[:, :3]
+    if kind == "grain":  # one colour with a little brightness noise
+        c2 = c1 * rng.uniform(0.5, 0.85)
+    y, x = np.mgrid[0:side_px, 0:side_px] / side_px
+    angle = rng.uniform(0.0, np.pi)
+    along = x * np.cos(angle) + y * np.sin(angle)
+    across = -x * np.sin(angle) + y * np.cos(angle)
+    period = rng.uniform(0.06, 0.5)
+    if kind == "stripes":
+        t = (np.mod(along / period, 1.0) < rng.uniform(0.2, 0.8)).astype(np.float64)
+    elif kind == "checker":
+        t = np.mod(np.floor(along / period) + np.floor(across / period), 2.0)
+    elif kind in ("blotches", "wood"):
+        cells = int(rng.integers(3, 9))
+        t = cv2.resize(
+            rng.uniform(size=(cells, cells)), (side_px, side_px), interpolation=cv2.INTER_CUBIC
+        )
+        if kind == "wood":
+            t = 0.5 + 0.5 * np.sin(2.0 * np.pi * (along / period + 1.5 * t))
+        t = np.clip(t, 0.0, 1.0)
+    else:
+        t = rng.uniform(size=(side_px, side_px))
+    image = (1.0 - t[..., None]) * c1 + t[..., None] * c2
+    return np.clip(np.round(255.0 * image), 0, 255).astype(np.uint8)
+
+
+def random_textures(
+    n_parts: int, rng: np.random.Generator, fraction: float = 0.6, side_px: int = 64
+) -> list[np.ndarray | None]:
+    """Per part, a :func:`random_texture` with probability ``fraction``, else None (the part
+    keeps its plain random colour); for :meth:`MujocoPandaBackend.set_part_textures`."""
+    return [
+        random_texture(side_px, rng) if rng.uniform() < fraction else None for _ in range(n_parts)
+    ]
 
 
 def random_lighting(n_lights: int, rng: np.random.Generator) -> dict[str, Any]:
@@ -202,6 +251,7 @@ def generate(
     render_px: int | None = 320,
     max_minutes: float | None = None,
     lighting: bool = True,
+    textures: float = 0.6,
 ) -> dict[str, Any]:
     """Render ``n_scenes`` scenes into ``out_dir`` (see the module docstring); resumes after the
     last complete shard. Returns the manifest."""
@@ -209,9 +259,12 @@ def generate(
         raise ConfigError(
             f"datagen --seed0: must be >= {MIN_TRAIN_SEED} (evaluation uses 0-999), got {seed0}"
         )
+    if not 0.0 <= textures <= 1.0:
+        raise ConfigError(f"datagen --textures: a share of parts in [0, 1], got {textures}")
     os.environ.setdefault("MUJOCO_GL", "egl")
     from taskgrasp_plugins.objects import library
     from taskgrasp_plugins.simulators.mujoco_panda import MujocoPandaBackend
+    from taskgrasp_plugins.simulators.mujoco_scene import PART_TEXTURE_PX
 
     out_dir.mkdir(parents=True, exist_ok=True)
     kp = class_keypoints()
@@ -229,6 +282,7 @@ def generate(
         height_px=height_px,
         render_px=render_px,
         lighting=lighting,
+        textures=textures,
         simulator="mujoco",
     )
     manifest_path = out_dir / "manifest.json"
@@ -246,7 +300,7 @@ def generate(
     done_scenes = sum(s["scenes"] for s in manifest["shards"])
     layout = SceneLayout()
     rig = CameraRig(width_px=width_px, height_px=height_px)
-    sim = MujocoPandaBackend(settle_time_s=0.5)
+    sim = MujocoPandaBackend(settle_time_s=0.5, part_textures=textures > 0)
     t_start = time.time()
     rows: dict[str, list[Any]] = {}
     shard_first = done_scenes
@@ -267,6 +321,15 @@ def generate(
                 if lighting:
                     n_lights = sim.light_count()
                     sim.set_lighting(**random_lighting(n_lights, np.random.default_rng((seed, 1))))
+                if textures > 0:
+                    sim.set_part_textures(
+                        random_textures(
+                            len(obj.part_names),
+                            np.random.default_rng((seed, 2)),
+                            textures,
+                            PART_TEXTURE_PX,
+                        )
+                    )
             except Exception as err:  # a generator, reach or divergence failure: skip the draw
                 print(f"scene {i} ({cls}, seed {seed}) skipped: {err}", flush=True)
                 continue
@@ -340,6 +403,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--fixed-lighting", action="store_true", help="keep the scene's lights (no randomising)"
     )
+    p.add_argument(
+        "--textures",
+        type=float,
+        default=0.6,
+        help="share of parts painted with a random pattern (0: plain colours only)",
+    )
     a = p.parse_args(argv)
     generate(
         a.out,
@@ -350,6 +419,7 @@ def main(argv: list[str] | None = None) -> None:
         render_px=a.render_px or None,
         max_minutes=a.max_minutes,
         lighting=not a.fixed_lighting,
+        textures=a.textures,
     )
 
 
