@@ -1,7 +1,8 @@
 """Accuracy and speed of the hourglass keypoint detector on held-out instances, both engines.
 
 Run: ``MUJOCO_GL=egl .venv/bin/python benchmarks/bench_keypoints.py [--seeds 10]
-[--engines mujoco pybullet] [--weights FILE] [--json OUT] [--figures docs/figures]``.
+[--engines mujoco pybullet mujoco-randomised] [--weights FILE] [--json OUT]
+[--figures docs/figures]``.
 
 For every class and seed 0..n-1 (random instances, never the training seeds >= 100000) the
 object is placed as a trial places it (random yaw, +-3 cm on the tray), the engine settles it
@@ -9,6 +10,9 @@ and renders the four rig views at 640x360; the detector sees only the views and 
 schema. Reported per engine, class and keypoint: the 3D error against the engine's ground truth
 (median and 95th percentile, mm, over the keypoints reported), the share reported missing, and
 the forward time per view (crop + network + peaks, 4 views in one batch, 1 CPU thread).
+The engine ``mujoco-randomised`` is MuJoCo with the training data's appearance draws on the
+held-out seeds: random part colours, random lights and random part textures (how robust the
+detector is to what a real object may look like; the plain engines show the library's colours).
 With ``--figures``, the first seed of every class that generates (brush seed 0 does not)
 is drawn, in MuJoCo, to ``keypoints_<class>.png``: the
 four views (zoomed on the crop the network saw) with the class's heatmaps overlaid (each scaled
@@ -19,6 +23,7 @@ skeleton reprojected (green; missing keypoints absent) and the ground truth (whi
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import time
@@ -36,6 +41,9 @@ from taskgrasp_plugins.keypoints.hourglass.datagen import (  # noqa: E402
     class_keypoints,
     pose_on_tray,
     project,
+    random_colours,
+    random_lighting,
+    random_textures,
 )
 from taskgrasp_plugins.keypoints.hourglass.detector import HourglassDetector  # noqa: E402
 from taskgrasp_plugins.objects import library  # noqa: E402
@@ -43,15 +51,26 @@ from taskgrasp_plugins.objects import library  # noqa: E402
 LAYOUT = SceneLayout()
 
 
+RANDOMISED = "mujoco-randomised"
+ENGINES = ("mujoco", "pybullet", RANDOMISED)
+
+
 def make_sim(engine: str) -> Any:
-    """A backend with its default settings."""
-    if engine == "mujoco":
+    """A backend with its default settings (``mujoco-randomised``: MuJoCo with part
+    textures)."""
+    if engine in ("mujoco", RANDOMISED):
         from taskgrasp_plugins.simulators.mujoco_panda import MujocoPandaBackend
 
-        return MujocoPandaBackend()
+        return MujocoPandaBackend(part_textures=engine == RANDOMISED)
     from taskgrasp_plugins.simulators.pybullet_panda import PybulletPandaBackend
 
     return PybulletPandaBackend()
+
+
+def randomise_appearance(sim: Any, n_parts: int, seed: int) -> None:
+    """The training data's lights and part textures (its streams, an evaluation seed)."""
+    sim.set_lighting(**random_lighting(sim.light_count(), np.random.default_rng((seed, 1))))
+    sim.set_part_textures(random_textures(n_parts, np.random.default_rng((seed, 2))))
 
 
 def figure(det: HourglassDetector, views: Any, schema: Any, kp: Any, truth: Any) -> np.ndarray:
@@ -137,7 +156,12 @@ def run(
                         print(f"{cls} seed {seed}: object generation failed: {err}")
                         continue
                     rng = np.random.default_rng(seed)
+                    if engine == RANDOMISED:
+                        colours = random_colours(len(obj.part_names), np.random.default_rng(seed))
+                        obj = dataclasses.replace(obj, part_rgba=colours)
                     sim.reset(SceneSpec(LAYOUT, obj, pose_on_tray(obj, LAYOUT, rng, 0.03)), seed)
+                    if engine == RANDOMISED:
+                        randomise_appearance(sim, len(obj.part_names), seed)
                     views = sim.render(cams)
                     truth = sim.keypoints_world()
                     schema = obj.keypoint_schema
@@ -208,7 +232,7 @@ def main() -> None:
     """Command line."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--engines", nargs="+", default=["mujoco", "pybullet"])
+    p.add_argument("--engines", nargs="+", default=["mujoco", "pybullet"], choices=ENGINES)
     p.add_argument("--weights", default="")
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--figures", type=Path, default=None)
