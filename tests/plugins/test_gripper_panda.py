@@ -281,8 +281,9 @@ def test_table_filter_lets_fingertips_touch_but_not_the_palm():
 
 def test_only_the_pad_at_the_fingertip_grips():
     # A 5 mm plate (the planner needs 2 contact bands, 4 mm, between the pads) held 60-80 mm
-    # above the support (z of its cloud): with the TCP 12 mm below it, the pads (the last 17.4 mm of the fingers) pass under the plate and only the
-    # recessed part of the fingers above them reaches it.
+    # above the support (z of its cloud): with the TCP 12 mm below it, the pads (the last
+    # 17.4 mm of the fingers) pass under the plate and only the recessed part of the fingers
+    # above them reaches it.
     cloud = box_cloud(size=(0.005, 0.06, 0.02), centre=(0.5, 0.0, 0.07))
     T = top_down(x=0.5, y=0.0, z=0.06 - 0.012)
     whole_face = PandaGripper(max_retreat_m=0.0, contact_inset_m=0.002)
