@@ -4,9 +4,16 @@ From the pre-shape, the hand moves along its closing eigengrasp. Each finger sto
 first touches the cloud (its links come within ``contact_band_m`` of a cloud point), as the
 BarrettHand's breakaway clutches stop a finger whose proximal link is blocked while the others
 go on; a hand with a spread eigengrasp tries several spread amplitudes and keeps the closing
-with the most contacts. A candidate is rejected when any link starts inside the cloud
-(``collision``), any part of the hand goes below the support plane (``support``), or fewer
-than two fingers touch the object with a contact link (``no contact``).
+with the most contacts. The support plane stops a finger as the cloud does (a finger whose
+moving links come within ``contact_band_m`` of the plane stops there, touching the table, not
+the object): a real hand closing on a flat object lying on a table has its fingertips meet
+the table and slide or stall there. When a finger stopped on the support, the hand retreats
+along its approach (at most ``max_retreat_m``) until the lowest point of its fingers' closing
+sweep grazes the plane, and closes again there; the better of the two closings is kept (as
+the Panda retreats, ``panda.py``). A candidate is rejected when any link starts inside the
+cloud (``collision``), the pre-shape comes within ``contact_band_m`` of the support plane or
+the closed palm goes below it (``support``),
+or fewer than two fingers touch the object with a contact link (``no contact``).
 
 Everything is in the hand (root link) frame; each closing is computed for all steps of the
 eigengrasp at once (batched forward kinematics, one lookup of every finger point in a voxel
@@ -92,6 +99,60 @@ def grid_lookup(padded: NDArray[np.bool_], origin: Float, voxel_m: float, points
     return padded.reshape(-1)[flat]
 
 
+# How far above the support band the retreat puts the lowest point of the fingers' sweep.
+SWEEP_MARGIN_M = 0.0005
+# A retreat along the approach raises the hand by -approach_z per metre; below this the
+# approach is too nearly horizontal for a retreat to lift the fingers off the support.
+MIN_RETREAT_RISE = 0.3
+
+
+def hull_lowest_z(T_world_link: Float, hull_vertices: Float) -> Float:
+    """Lowest world z of a link's hull vertices (V, 3) for link poses (..., 4, 4): (...).
+
+    The one formula both closings (:class:`EigengraspHand` and the batch) use, so a finger
+    stops at the support plane at the same step in both, to the last bit."""
+    return (T_world_link[..., 2, :3] @ hull_vertices.T).min(axis=-1) + T_world_link[..., 2, 3]
+
+
+def sweep_lowest_z(T_world_hand: Float, poses: Float, hulls: Sequence[Float]) -> Float:
+    """Lowest world z the moving finger links reach along a closing sweep.
+
+    Args:
+        T_world_hand: (n, 4, 4) hand poses.
+        poses: (n, T, M, 4, 4) the M moving links at the T coarse closing steps, hand frame.
+        hulls: M hull vertex arrays (V_m, 3), in the order of ``poses``' links.
+
+    Returns:
+        (n,) the lowest z over the steps and links.
+    """
+    T = T_world_hand[:, None, None] @ poses
+    low = np.full(len(T_world_hand), np.inf)
+    for m, hv in enumerate(hulls):
+        low = np.minimum(low, hull_lowest_z(T[:, :, m], hv).min(axis=1))
+    return low
+
+
+def retreat_m(
+    low_z: Float, approach_z: Float, support_z_m: float, band_m: float, max_retreat_m: float
+) -> Float:
+    """How far each hand retreats along its approach (m) so that the lowest point of its
+    fingers' sweep ``low_z`` (n,) clears the support band by :data:`SWEEP_MARGIN_M`; 0 where
+    no retreat is needed, the approach is too flat (``approach_z`` > -MIN_RETREAT_RISE) or
+    the retreat would exceed ``max_retreat_m``."""
+    rise = -np.asarray(approach_z, dtype=np.float64)
+    need = support_z_m + band_m + SWEEP_MARGIN_M - np.asarray(low_z, dtype=np.float64)
+    d = need / np.maximum(rise, MIN_RETREAT_RISE)
+    ok = (need > 0) & (rise >= MIN_RETREAT_RISE) & (d <= max_retreat_m)
+    return np.where(ok, d, 0.0)
+
+
+def retreated(T_world_hand: Float, d_m: Float) -> Float:
+    """Hand poses (n, 4, 4) moved back by ``d_m`` (n,) along their approach (the z axis)."""
+    out = np.array(T_world_hand, dtype=np.float64, copy=True)
+    out[:, :3, 3] -= d_m[:, None] * out[:, :3, 2]
+    return out
+
+
 class EigengraspHand:
     """A hand from its description, closed along its eigengrasps against a point cloud.
 
@@ -114,6 +175,15 @@ class EigengraspHand:
             they replace the sampler's tilts.
         point_spacing_m: spacing of the surface points of the links.
         max_force_n: finger force; None takes the description's.
+        fingers_stop_at_support: a finger whose moving links come within ``contact_band_m``
+            of the support plane stops there (False: the closing ignores the support and a
+            hand that reaches below it is rejected, the behaviour before issue 10 item 2).
+        support_tolerance_m: how far below the support plane a finger may end (twice this:
+            a bisection step; the table filter's ``fingertip_clearance_m`` allows 1 mm); the
+            palm and the links the closing does not move may not go below it at all, and the
+            pre-shape keeps every link ``contact_band_m`` above it.
+        max_retreat_m: how far the hand may retreat along its approach when a finger stopped
+            on the support (0: never).
     """
 
     @checked("gripper")
@@ -135,6 +205,9 @@ class EigengraspHand:
         palm_rotations_deg: Annotated[Sequence[float], Range(-360.0, 360.0)] = (0.0, 60.0, 120.0),
         point_spacing_m: Annotated[float, Range(0.001, 0.05)] = 0.005,
         max_force_n: Annotated[float, Range(0.0, 500.0, low_open=True)] | None = None,
+        fingers_stop_at_support: bool = True,
+        support_tolerance_m: Annotated[float, Range(0.0, 0.01)] = 0.001,
+        max_retreat_m: Annotated[float, Range(0.0, 0.2)] = 0.08,
     ) -> None:
         path = Path(description)
         if not path.suffix:
@@ -163,6 +236,9 @@ class EigengraspHand:
             )
         self.seed_approach = seed_approach
         self.palm_rotations_deg = tuple(float(v) for v in palm_rotations_deg)
+        self.fingers_stop_at_support = bool(fingers_stop_at_support)
+        self.support_tolerance_m = float(support_tolerance_m)
+        self.max_retreat_m = float(max_retreat_m) if self.fingers_stop_at_support else 0.0
         if not self.preshape_values or not all(0 <= v < 1 for v in self.preshape_values):
             raise ConfigError(
                 f"gripper.preshape_values: expected fractions in [0, 1), got {preshape_values}"
@@ -281,36 +357,40 @@ class EigengraspHand:
         self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
     ) -> Grasp | None:
         """Close from the pre-shape at ``T_world_gripper``; None (with ``last_rejection``) if
-        it collides, reaches below the support, or touches with fewer than two fingers."""
+        it collides, reaches below the support, or touches with fewer than two fingers.
+
+        Per spread: one closing at the pose, and, if a finger stopped on the support, one
+        more with the hand retreated along its approach (:func:`retreat_m`); the closing
+        with the most contacts (then the straightest pressing) over all of them wins, the
+        first on a tie."""
         spec = self.spec
         T_world_gripper = np.asarray(T_world_gripper, dtype=np.float64)
         T_world_hand = T_world_gripper @ invert(spec.T_hand_tcp)
-        p_hand = transform_points(invert(T_world_hand), cloud.points_world)
-        near = np.flatnonzero(np.linalg.norm(p_hand, axis=1) <= self._reach_m)
-        if len(near) < 2:
-            self.last_rejection = "no contact"
-            return None
-        pts, normals = p_hand[near], cloud.normals_world[near]
-        self._tree: cKDTree | None = None  # built when a candidate gets to its contacts
         if self._grid is None or self._grid[0] is not cloud:
             self._grid = (cloud, BandGrid(cloud.points_world, self.contact_band_m))
         self._band = self._grid[1]
-        self._T_world_hand = T_world_hand
+        self._support_z = support_z_m
         best: tuple[tuple[int, float], Grasp] | None = None
         reasons: list[str] = []
         for spread in self._spreads():
-            result = self._close_once(spread, pts, normals, T_world_hand, support_z_m)
-            if isinstance(result, str):
-                reasons.append(result)
-                continue
-            grasp = result
-            # More contacts first, then fingers that press straight into the surface.
-            press = -np.einsum(
-                "ij,ij->i", grasp.finger_directions_world, grasp.contact_normals_world
-            )
-            key = (len(grasp.contacts_world), float(press.mean()))
-            if best is None or key > best[0]:
-                best = (key, grasp)
+            attempts = [T_world_hand]
+            for i in range(2):
+                if i >= len(attempts):
+                    break
+                result, back = self._close_at(cloud, spread, attempts[i], support_z_m)
+                if i == 0 and back > 0:
+                    attempts.append(retreated(attempts[0][None], np.array([back]))[0])
+                if isinstance(result, str):
+                    reasons.append(result)
+                    continue
+                grasp = result
+                # More contacts first, then fingers that press straight into the surface.
+                press = -np.einsum(
+                    "ij,ij->i", grasp.finger_directions_world, grasp.contact_normals_world
+                )
+                key = (len(grasp.contacts_world), float(press.mean()))
+                if best is None or key > best[0]:
+                    best = (key, grasp)
         if best is None:
             # The most telling reason: a collision or support hit before a missing contact.
             for reason in ("collision", "support", "no contact"):
@@ -320,6 +400,20 @@ class EigengraspHand:
             return None
         self.last_rejection = ""
         return best[1]
+
+    def _close_at(
+        self, cloud: SurfaceCloud, spread: Float, T_world_hand: Float, support_z_m: float
+    ) -> tuple[Grasp | str, float]:
+        """One closing at hand pose ``T_world_hand``: the grasp or the reason, and the
+        retreat (m) that would lift a finger stopped on the support off it (0: none)."""
+        p_hand = transform_points(invert(T_world_hand), cloud.points_world)
+        near = np.flatnonzero(np.linalg.norm(p_hand, axis=1) <= self._reach_m)
+        if len(near) < 2:
+            return "no contact", 0.0
+        pts, normals = p_hand[near], cloud.normals_world[near]
+        self._tree: cKDTree | None = None  # built when a candidate gets to its contacts
+        self._T_world_hand = T_world_hand
+        return self._close_once(spread, pts, normals, T_world_hand, support_z_m)
 
     def _spreads(self) -> list[Float]:
         """Amplitude vectors of the pre-shapes to try (one per spread value)."""
@@ -348,7 +442,7 @@ class EigengraspHand:
         normals: Float,
         T_world_hand: Float,
         support_z_m: float,
-    ) -> Grasp | str:
+    ) -> tuple[Grasp | str, float]:
         spec = self.spec
         ci = spec.close_eigengrasp
         lo, hi = spec.amplitude_range[ci]
@@ -364,7 +458,7 @@ class EigengraspHand:
                 break
             first = first or reason
         else:
-            return first
+            return first, 0.0
         lo = float(a0[ci])
         steps = np.linspace(lo, hi, self.close_steps)
         fingers = spec.fingers
@@ -394,6 +488,26 @@ class EigengraspHand:
         q_final = self._mixed(a0, stop)
         _, nearest_link = self._touching(q_final[None])
         q_press = self._mixed(a0, np.minimum(hi, stop + 0.02 * (hi - lo)))
+        # A finger that stopped touching no cloud point stopped on the support: a retreat
+        # that lifts the fingers' sweep off the plane may let it reach the object.
+        back = 0.0
+        on_support = [touching[f] and nearest_link[0][f] is None for f in range(len(fingers))]
+        if self.max_retreat_m > 0 and any(on_support):
+            moving = [link for link in self.geometry if link in self._moving]
+            poses = self._poses(spec.posture(a))
+            stacked = np.stack([poses[link] for link in moving], axis=1)[None]  # (1, T, M, 4, 4)
+            low = sweep_lowest_z(
+                T_world_hand[None], stacked, [self.geometry[x].hull_vertices for x in moving]
+            )
+            back = float(
+                retreat_m(
+                    low,
+                    T_world_hand[None, 2, 2],
+                    support_z_m,
+                    self.contact_band_m,
+                    self.max_retreat_m,
+                )[0]
+            )
         contacts, contact_normals, directions, links, names = [], [], [], [], []
         for f, finger in enumerate(fingers):
             link = nearest_link[0][f]
@@ -409,9 +523,9 @@ class EigengraspHand:
             links.append(link)
             names.append(finger.name)
         if len(contacts) < 2:
-            return "no contact"
-        if self._lowest_z(q_final[None], T_world_hand) < support_z_m:
-            return "support"
+            return "no contact", back
+        if self._below_support(self._poses(q_final[None]), T_world_hand, support_z_m, final=True):
+            return "support", back
         a_final = a0.copy()
         a_final[ci] = float(np.mean(stop[touching]))  # fingers stop at different amplitudes
         return Grasp(
@@ -425,14 +539,14 @@ class EigengraspHand:
             contact_fingers=tuple(names),
             pregrasp_amplitudes=a0,
             pregrasp_joint_positions=q0,
-        )
+        ), back
 
     def _blocked(self, q0: Float, pts: Float, T_world_hand: Float, support_z_m: float) -> str:
         """Why the hand cannot start closing at posture ``q0``: ``support`` (below the
         support plane), ``collision`` (a link within the contact band of the cloud, or a
         cloud point inside the palm), or "" if it can."""
         poses0 = self._poses(q0[None])
-        if self._lowest_z_at(poses0, T_world_hand) < support_z_m:
+        if self._below_support(poses0, T_world_hand, support_z_m, final=False):
             return "support"
         # A link that crosses the surface has surface points in the band: one lookup each.
         for link, geom in self.geometry.items():
@@ -460,6 +574,34 @@ class EigengraspHand:
             T = T_world_hand @ poses[link][0]
             z = min(z, float((geom.hull_vertices @ T[2, :3] + T[2, 3]).min()))
         return z
+
+    def _below_support(
+        self, poses: dict[str, Float], T_world_hand: Float, support_z_m: float, final: bool
+    ) -> bool:
+        """Whether the hand at link ``poses`` (1, ...) goes through the support plane.
+
+        With ``fingers_stop_at_support``: at the pre-shape (``final`` False) every link
+        stays ``contact_band_m`` above the plane (the hand approaches in it: a finger that
+        drags along the table stops the approach short of the grasp); in the closed posture
+        the palm and the links the closing does not move may not go below the plane, the
+        moving finger links may go ``support_tolerance_m`` below it (they rest on it, stopped
+        there by the closing, to within a bisection step). Without: no part of the hand may
+        go below the plane."""
+        if not self.fingers_stop_at_support:
+            return self._lowest_z_at(poses, T_world_hand) < support_z_m
+        for link, geom in self.geometry.items():
+            T = T_world_hand @ poses[link][0]
+            z = float(hull_lowest_z(T, geom.hull_vertices))
+            if z < support_z_m + self._support_allowance(link, final):
+                return True
+        return False
+
+    def _support_allowance(self, link: str, final: bool) -> float:
+        """How far above (+) or below (-) the support plane ``link`` must stay: see
+        :meth:`_below_support`."""
+        if not final:
+            return self.contact_band_m
+        return -2.0 * self.support_tolerance_m if link in self._moving else 0.0
 
     def _mixed(self, a0: Float, close: Float) -> Float:
         """One joint vector with finger f's closing joints at closing amplitude ``close[f]``
@@ -496,11 +638,19 @@ class EigengraspHand:
         touch = np.zeros((b, len(spec.fingers)), dtype=bool)
         nearest: list[list[str | None]] = [[None] * len(spec.fingers) for _ in range(b)]
         for f, finger in enumerate(spec.fingers):
+            if self.fingers_stop_at_support:
+                # The support plane stops a finger as the cloud does (within the band).
+                poses = self._poses(q)
+                for link in finger.links:
+                    if link in self._moving and link in self.geometry:
+                        T = self._T_world_hand @ poses[link]
+                        low = hull_lowest_z(T, self.geometry[link].hull_vertices)
+                        touch[:, f] |= low < self._support_z + self.contact_band_m
             links = [link for link in finger.links if link in dist]
             if not links:
                 continue
             d = np.stack([dist[link] for link in links], axis=1)  # (B, L)
-            touch[:, f] = np.isfinite(d.min(axis=1))
+            touch[:, f] |= np.isfinite(d.min(axis=1))
             best = d.argmin(axis=1)
             for i in range(b):
                 if np.isfinite(d[i, best[i]]):

@@ -31,7 +31,13 @@ from scipy.spatial import cKDTree
 from taskgrasp_core.geometry import column_median, invert, transform_points
 from taskgrasp_core.hands import link_poses
 from taskgrasp_core.types import Grasp, SurfaceCloud
-from taskgrasp_plugins.grippers.eigengrasp import grid_lookup
+from taskgrasp_plugins.grippers.eigengrasp import (
+    grid_lookup,
+    hull_lowest_z,
+    retreat_m,
+    retreated,
+    sweep_lowest_z,
+)
 
 if TYPE_CHECKING:
     from taskgrasp_plugins.grippers.eigengrasp import BandGrid, EigengraspHand
@@ -156,6 +162,19 @@ class _Closings:
     q_final: Float  # (n, D)
     q_start: Float  # (n, D) the pre-shape's posture
     low: Bool  # (n,) the closed hand reaches below the support
+    retreat: Float  # (n,) retreat along the approach a finger on the support asks for (m)
+
+
+@dataclass
+class _Attempt:
+    """One pass of closings: per closing a reason or (key, index into ``closings``,
+    contacts), the closings that got past their pre-shape, the retreat each asks for (m, 0:
+    none), and reasons of retreats that could not be tried."""
+
+    results: list[str | tuple[tuple[int, float], int, list]]
+    closings: _Closings | None
+    retreat: Float
+    extra_reasons: dict[int, str]
 
 
 class BatchClosing:
@@ -278,80 +297,125 @@ class BatchClosing:
         self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
     ) -> tuple[list[Grasp | None], list[str]]:
         """Close from the pre-shape at each of ``T_world_gripper`` (C, 4, 4): per pose the
-        grasp or None, and the reason ("" for a grasp), as ``close_on`` gives them."""
-        hand = self.hand
+        grasp or None, and the reason ("" for a grasp), as ``close_on`` gives them.
+
+        Every candidate x spread closes at its pose; those with a finger stopped on the
+        support close once more, retreated along the approach; per candidate the best of
+        all its closings wins, in the reference's order (spread by spread, the pose before
+        its retreat)."""
         Tg = np.asarray(T_world_gripper, dtype=np.float64).reshape(-1, 4, 4)
         n_c, n_s = len(Tg), len(self.spreads)
-        data = self.cloud_data(cloud)
+        self.cloud_data(cloud)
         T_wh = Tg @ self.T_tcp_hand  # (C, 4, 4)
         grasps: list[Grasp | None] = [None] * n_c
         reasons = ["no contact"] * n_c
         if n_c == 0:
             return grasps, reasons
         # Fewer than two cloud points within the hand's reach: nothing to touch.
-        n_near = data.tree.query_ball_point(T_wh[:, :3, 3], hand._reach_m, return_length=True)
-        live = np.flatnonzero(np.asarray(n_near) >= 2)
+        live = self._live(T_wh)
         if len(live) == 0:
             return grasps, reasons
         # Closings: every live candidate x spread.
         kc = np.repeat(live, n_s)  # candidate of each closing
         ks = np.tile(np.arange(n_s), len(live))  # spread of each closing
-        kp, why = self._preshapes(T_wh, kc, ks, support_z_m, cloud)
+        first = self._attempt(T_wh[kc], kc, ks, support_z_m, cloud)
+        # Closings with a finger stopped on the support, once more from their retreat.
+        sel = np.flatnonzero(first.retreat > 0)
+        second: _Attempt | None = None
+        second_of: dict[int, int] = {}
+        if len(sel):
+            T_back = retreated(T_wh[kc[sel]], first.retreat[sel])
+            ok = self._live(T_back)
+            sel, T_back = sel[ok], T_back[ok]
+            if len(sel):
+                # Palm tests are remembered per pose: keys past the candidates' own.
+                keys = n_c + np.arange(len(sel))
+                second = self._attempt(T_back, keys, ks[sel], support_z_m, cloud)
+                second_of = {int(k): j for j, k in enumerate(sel)}
+            for k in first.retreat.nonzero()[0]:
+                if int(k) not in second_of:
+                    first.extra_reasons[int(k)] = "no contact"  # the retreat reaches nothing
+        for i, c in enumerate(live):
+            best: tuple[tuple[int, float], _Attempt, int, list] | None = None
+            found: list[str] = []
+            for s in range(n_s):
+                k = i * n_s + s
+                tries: list[tuple[_Attempt, int]] = [(first, k)]
+                if k in second_of and second is not None:
+                    tries.append((second, second_of[k]))
+                elif k in first.extra_reasons:
+                    found.append(first.extra_reasons[k])
+                for att, j in tries:
+                    r = att.results[j]
+                    if isinstance(r, str):
+                        found.append(r)
+                    elif best is None or r[0] > best[0]:
+                        best = (r[0], att, r[1], r[2])
+            if best is not None:
+                att = best[1]
+                assert att.closings is not None
+                grasps[c], reasons[c] = self._grasp(att.closings, best[2], best[3]), ""
+                continue
+            # The most telling reason: a collision or support hit before a missing contact.
+            for reason in ("collision", "support", "no contact"):
+                if reason in found:
+                    reasons[c] = reason
+                    break
+        return grasps, reasons
+
+    def _live(self, T_wh: Float) -> Int:
+        """Indices of the hand poses (n, 4, 4) with at least two cloud points in reach."""
+        assert self._data is not None
+        n_near = self._data.tree.query_ball_point(
+            T_wh[:, :3, 3], self.hand._reach_m, return_length=True
+        )
+        return np.flatnonzero(np.asarray(n_near) >= 2)
+
+    def _attempt(
+        self, T_wh: Float, keys: Int, ks: Int, support_z_m: float, cloud: SurfaceCloud
+    ) -> _Attempt:
+        """Close n closings at hand poses ``T_wh`` (n, 4, 4) with spreads ``ks`` (n,); ``keys``
+        (n,) name each pose for the palm test (closings of one pose share it). Per closing:
+        a reason, or (key, closing index, contacts) of a closing that holds."""
+        n = len(T_wh)
+        idx = np.arange(n)
+        kp, why = self._preshapes(T_wh, idx, ks, support_z_m, cloud, keys)
         done = np.flatnonzero(kp >= 0)
-        b = self._close(T_wh, kc[done], ks[done], kp[done], support_z_m)
-        # Per closing: a reason, or (key, contacts) of a closing that holds; a closing that
-        # holds but reaches below the support is "support" with two contacts, "no contact"
-        # without: its contacts are worked out only if the candidate's reason needs them.
         results: list[str | tuple[tuple[int, float], int, list]] = list(why)
-        deferred: dict[int, int] = {}
+        retreat = np.zeros(n)
+        if len(done) == 0:
+            return _Attempt(results, None, retreat, {})
+        b = self._close(T_wh, done, ks[done], kp[done], support_z_m)
+        retreat[done] = b.retreat
         for j, k in enumerate(done):
             if b.holds[j].sum() < 2:
                 results[k] = "no contact"
+                continue
+            contacts = self._contacts(b, j)
+            if len(contacts) < 2:
+                results[k] = "no contact"
             elif b.low[j]:
-                results[k] = "support?"
-                deferred[int(k)] = j
+                results[k] = "support"
             else:
-                contacts = self._contacts(b, j)
-                if len(contacts) < 2:
-                    results[k] = "no contact"
-                    continue
                 d = np.array([c[2] for c in contacts])
                 nrm = np.array([c[1] for c in contacts])
                 press = -np.einsum("ij,ij->i", d, nrm)
                 # More contacts first, then fingers that press straight into the surface.
                 results[k] = ((len(contacts), float(press.mean())), j, contacts)
-        for i, c in enumerate(live):
-            best = None
-            found: list[str] = []
-            for s in range(n_s):
-                r = results[i * n_s + s]
-                if isinstance(r, str):
-                    found.append(r)
-                elif best is None or r[0] > best[0]:
-                    best = r
-            if best is not None:
-                grasps[c], reasons[c] = self._grasp(b, best[1], best[2]), ""
-                continue
-            # The most telling reason: a collision or support hit before a missing contact.
-            if "collision" in found or "support" in found:
-                reasons[c] = "collision" if "collision" in found else "support"
-                continue
-            for s in range(n_s):
-                k = i * n_s + s
-                if results[k] == "support?":
-                    enough = len(self._contacts(b, deferred[k])) >= 2
-                    if enough:
-                        reasons[c] = "support"
-                        break
-            else:
-                reasons[c] = "no contact"
-        return grasps, reasons
+        return _Attempt(results, b, retreat, {})
 
     def _preshapes(
-        self, T_wh: Float, kc: Int, ks: Int, support_z_m: float, cloud: SurfaceCloud
+        self,
+        T_wh: Float,
+        kc: Int,
+        ks: Int,
+        support_z_m: float,
+        cloud: SurfaceCloud,
+        keys: Int | None = None,
     ) -> tuple[Int, list[str]]:
         """Per closing, the first pre-shape clear of the support and the cloud (-1 if none)
-        and, for those, the first pre-shape's reason."""
+        and, for those, the first pre-shape's reason. Closing k is at pose ``T_wh[kc[k]]``;
+        the palm test is remembered per ``keys[kc[k]]`` (default: ``kc[k]``)."""
         n_k, n_p = len(kc), len(self.pre)
         chosen = np.full(n_k, -1, dtype=np.int64)
         why = [""] * n_k
@@ -362,7 +426,7 @@ class BatchClosing:
                 break
             T = T_wh[kc[todo]][:, None] @ self.pre_poses[ks[todo], p]  # (n, L, 4, 4)
             reason = np.full(len(todo), "", dtype=object)
-            low = self._lowest_z(T) < support_z_m
+            low = self._below(T, support_z_m, final=False)
             reason[low] = "support"
             rest = np.flatnonzero(~low)
             hit = np.zeros(len(rest), dtype=bool)
@@ -374,9 +438,10 @@ class BatchClosing:
             reason[rest[hit]] = "collision"
             for j in rest[~hit]:  # the palm swallowing a thin part: per candidate, once
                 c = int(kc[todo[j]])
-                if c not in palm_blocked:
-                    palm_blocked[c] = self._palm_inside(T_wh[c], cloud)
-                if palm_blocked[c]:
+                key = c if keys is None else int(keys[c])
+                if key not in palm_blocked:
+                    palm_blocked[key] = self._palm_inside(T_wh[c], cloud)
+                if palm_blocked[key]:
                     reason[j] = "collision"
             clear = reason == ""
             chosen[todo[clear]] = p
@@ -394,6 +459,23 @@ class BatchClosing:
             T = T_world_link[:, li]
             z = np.minimum(z, (T[:, 2, :3] @ hv.T).min(axis=1) + T[:, 2, 3])
         return z
+
+    def _below(self, T_world_link: Float, support_z_m: float, final: bool) -> Bool:
+        """:meth:`EigengraspHand._below_support` for link poses (n, L, 4, 4): (n,)."""
+        hand = self.hand
+        if not hand.fingers_stop_at_support:
+            return self._lowest_z(T_world_link) < support_z_m
+        out = np.zeros(len(T_world_link), dtype=bool)
+        for li, link in enumerate(self.links):
+            z = hull_lowest_z(T_world_link[:, li], hand.geometry[link].hull_vertices)
+            out |= z < support_z_m + hand._support_allowance(link, final)
+        return out
+
+    def _on_support(self, T_world_link: Float, link: str, support_z_m: float) -> Bool:
+        """Whether ``link`` at world poses (n, 4, 4) is within the contact band of the support
+        plane (or below it): the plane stops the finger there."""
+        hv = self.hand.geometry[link].hull_vertices
+        return hull_lowest_z(T_world_link, hv) < support_z_m + self.hand.contact_band_m
 
     def _palm_inside(self, T_world_hand: Float, cloud: SurfaceCloud) -> bool:
         """Whether a cloud point lies inside a palm link (the reference's last pre-shape test;
@@ -460,6 +542,7 @@ class BatchClosing:
         ]
         # Coarse pass, step by step; a finger is tested until its first touching step. Links
         # the closing does not move are tested once, at the first step (as the reference).
+        stop_at_support = hand.fingers_stop_at_support
         first = np.full((n, n_f), -1, dtype=np.int64)
         static_hit = np.zeros((n, n_f), dtype=bool)
         all_rows = np.arange(n)
@@ -475,6 +558,10 @@ class BatchClosing:
                     continue
                 poses = self.step_poses[ks[rows], kp[rows], t]  # (r, L, 4, 4)
                 touching = np.zeros(len(rows), dtype=bool)
+                if stop_at_support:  # the support stops a finger as the cloud does
+                    for li in moving_ids[f]:
+                        T = T_wh[rows] @ poses[:, li]
+                        touching |= self._on_support(T, self.links[li], support_z_m)
                 for li in moving_ids[f]:
                     sub = np.flatnonzero(~touching)
                     if len(sub) == 0:
@@ -497,6 +584,11 @@ class BatchClosing:
             t_now = static_hit[rows].copy()
             for f in range(n_f):
                 sel = np.flatnonzero(touching[rows, f] & ~t_now[:, f])
+                if len(sel) and moving_ids[f] and stop_at_support:
+                    for li in moving_ids[f]:
+                        T = T_wh[rows[sel]] @ poses[sel, li]
+                        t_now[sel, f] |= self._on_support(T, self.links[li], support_z_m)
+                    sel = sel[~t_now[sel, f]]
                 if len(sel) and moving_ids[f]:
                     counts = self._counts(T_wh[rows[sel]], poses[sel], moving_ids[f])
                     t_now[sel, f] |= (counts > 0).any(axis=1)
@@ -508,7 +600,7 @@ class BatchClosing:
         q_press = self._mixed(a0, np.minimum(hi, stop + 0.02 * (hi - lo)[:, None]))
         poses_final = self._link_poses(q_final)
         T_final = T_wh[:, None] @ poses_final  # (n, L, 4, 4) world
-        low = self._lowest_z(T_final) < support_z_m
+        low = self._below(T_final, support_z_m, final=True)
         # The link of each finger with the most points in the band (first on a tie).
         nearest = np.full((n, n_f), -1, dtype=np.int64)
         for f in range(n_f):
@@ -525,6 +617,18 @@ class BatchClosing:
             for li in self.contact_ids[f]:
                 holds[:, f] |= nearest[:, f] == li
         poses_press = self._link_poses(q_press)
+        # A finger that stopped touching no cloud point stopped on the support: the retreat
+        # that lifts the fingers' sweep off it (the reference's, to the last bit).
+        retreat = np.zeros(n)
+        rows = np.flatnonzero((touching & (nearest < 0)).any(axis=1))
+        if hand.max_retreat_m > 0 and len(rows):
+            mids = [li for li, link in enumerate(self.links) if link in self.moving]
+            sweep = self.step_poses[ks[rows], kp[rows]][:, :, mids]  # (r, T, M, 4, 4)
+            hulls = [hand.geometry[self.links[li]].hull_vertices for li in mids]
+            low_z = sweep_lowest_z(T_wh[rows], sweep, hulls)
+            retreat[rows] = retreat_m(
+                low_z, T_wh[rows, 2, 2], support_z_m, hand.contact_band_m, hand.max_retreat_m
+            )
         batch = _Closings(
             T_wh,
             T_final,
@@ -538,6 +642,7 @@ class BatchClosing:
             q_final,
             self.q0[ks, kp],
             low,
+            retreat,
         )
         return batch
 

@@ -1,0 +1,150 @@
+"""The eigengrasp closing against the support plane (issue 10, item 2): fingers stop where
+they meet the table, the hand retreats along its approach when a finger stopped there, and
+only a palm (or a link the closing does not move) through the table is a "support" rejection.
+
+A thin bar lying on the table (12 x 2.4 x 1.2 cm, like a spoon's or screwdriver's handle) is
+what the BarrettHand could not grasp before: from above, its fingers curl below the table top
+before they reach the bar's sides.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from taskgrasp_core.geometry import invert, make_pose, rotation_about
+from taskgrasp_core.hands import link_poses
+from taskgrasp_core.types import Grasp, ScoredGrasp
+from taskgrasp_plugins.grippers.eigengrasp import EigengraspHand, hull_lowest_z, retreat_m
+from taskgrasp_plugins.grippers.sampling import SeedSampler, palm_frame
+from tests.plugins.test_eigengrasp_batch import _box_cloud, _check_agree, _same
+
+BAR = (0.06, 0.012, 0.006)  # half extents: 12 x 2.4 x 1.2 cm, lying on z = 0
+
+
+@pytest.fixture(scope="module")
+def barrett() -> EigengraspHand:
+    return EigengraspHand(description="barrett")
+
+
+@pytest.fixture(scope="module")
+def barrett_old() -> EigengraspHand:
+    return EigengraspHand(description="barrett", fingers_stop_at_support=False)
+
+
+def _top_poses(cloud, n: int = 8):
+    """Palm poses from above at ``n`` seeds on the bar's top face, 3 palm rotations each."""
+    top = np.flatnonzero(cloud.normals_world[:, 2] > 0.99)
+    idx = top[np.linspace(0, len(top) - 1, n).astype(int)]
+    return np.array(
+        [
+            palm_frame(cloud.points_world[i], cloud.normals_world[i], math.radians(a))
+            @ make_pose(t=(0.0, 0.0, -0.004))
+            for i in idx
+            for a in (0.0, 60.0, 90.0)
+        ]
+    )
+
+
+def _lowest(hand: EigengraspHand, g: Grasp) -> tuple[float, float]:
+    """Lowest world z of the closed hand's moving finger links, and of its other links."""
+    T_wh = g.T_world_gripper @ invert(hand.spec.T_hand_tcp)
+    poses = link_poses(hand.spec, g.joint_positions[None])
+    fingers, rest = np.inf, np.inf
+    for link, geom in hand.geometry.items():
+        z = float(hull_lowest_z(T_wh @ poses[link][0], geom.hull_vertices))
+        if link in hand._moving:
+            fingers = min(fingers, z)
+        else:
+            rest = min(rest, z)
+    return fingers, rest
+
+
+def test_fingertips_on_the_support_are_accepted_for_the_barrett_hand(barrett, barrett_old):
+    cloud = _box_cloud(BAR, spacing_m=0.003)
+    poses = _top_poses(cloud)
+    grasps, reasons = barrett.close_many(cloud, poses, 0.0)
+    found = [g for g in grasps if g is not None]
+    assert len(found) >= 3, reasons
+    band = barrett.contact_band_m
+    lows = [_lowest(barrett, g) for g in found]
+    for g, (fingers, rest) in zip(found, lows, strict=True):
+        assert len(g.contacts_world) >= 2
+        # Fingers rest on the plane at most 2 tolerances below it; the palm stays above.
+        assert fingers >= -2 * barrett.support_tolerance_m - 1e-9
+        assert rest >= 0.0
+    # The fingertips come down to the table: within the band (plus the retreat's margin).
+    assert min(f for f, _ in lows) < band + 0.001
+    # Before issue 10 item 2, the same candidates were all rejected at the support.
+    _, old = barrett_old.close_many(cloud, poses, 0.0)
+    assert set(old) == {"support"}
+
+
+def test_a_finger_on_the_support_makes_the_hand_retreat_along_its_approach(barrett):
+    cloud = _box_cloud(BAR, spacing_m=0.003)
+    poses = _top_poses(cloud)
+    grasps, _ = barrett.close_many(cloud, poses, 0.0)
+    backs = []
+    for T, g in zip(poses, grasps, strict=True):
+        if g is None:
+            continue
+        d = g.T_world_gripper[:3, 3] - T[:3, 3]
+        # Any move is along the approach, backwards (up: the approach points down).
+        assert np.linalg.norm(np.cross(d, T[:3, 2])) < 1e-9
+        assert float(d @ T[:3, 2]) <= 1e-12
+        backs.append(-float(d @ T[:3, 2]))
+    assert max(backs) > 0.01  # a few centimetres: the fingers' sweep dips below the TCP
+    assert max(backs) <= barrett.max_retreat_m + 1e-12
+
+
+def test_palm_through_the_table_is_rejected_at_the_support(barrett):
+    cloud = _box_cloud(BAR, spacing_m=0.003)
+    # Straight down over the bar with the palm base 1 cm below the table top: the palm goes
+    # through the table, whatever the fingers do.
+    down = make_pose(rotation_about((1, 0, 0), math.pi))
+    T_hand = down.copy()
+    T_hand[:3, 3] = (0.0, 0.2, -0.01)  # beside the bar, clear of the cloud
+    T = T_hand @ barrett.spec.T_hand_tcp
+    assert barrett.close_on(cloud, T, 0.0) is None
+    assert barrett.last_rejection == "support"
+    _, reasons = barrett.close_many(cloud, T[None], 0.0)
+    assert reasons == ["support"]
+
+
+def test_batched_closing_equals_close_on_with_fingers_on_the_support(barrett):
+    cloud = _box_cloud(BAR, spacing_m=0.003)
+    poses = _top_poses(cloud, n=5)
+    seen = _check_agree(barrett, cloud, poses, support_z_m=0.0)
+    assert "" in seen
+
+
+def test_retreat_is_zero_for_flat_approaches_and_beyond_its_limit():
+    low = np.array([-0.03, -0.03, -0.03, 0.01])
+    approach_z = np.array([-1.0, -0.1, -1.0, -1.0])
+    d = retreat_m(low, approach_z, 0.0, 0.002, max_retreat_m=0.04)
+    # 3 cm below the plane, approach straight down: 3 cm + band + margin back.
+    assert d[0] == pytest.approx(0.03 + 0.002 + 0.0005)
+    assert d[1] == 0.0  # nearly horizontal: a retreat cannot lift the fingers
+    d2 = retreat_m(low[2:3], approach_z[2:3], 0.0, 0.002, max_retreat_m=0.02)
+    assert d2[0] == 0.0  # beyond the limit: no retreat
+    assert d[3] == 0.0  # the sweep stays above the band: none needed
+
+
+def test_same_seed_same_grasp_on_the_bar(barrett):
+    cloud = _box_cloud(BAR, spacing_m=0.003)
+    sampler = SeedSampler(n_seeds=6, refine_iterations=1, max_rounds=1)
+
+    def score(g: Grasp) -> ScoredGrasp:
+        return ScoredGrasp(g, {}, float(len(g.contacts_world)) - float(g.T_world_gripper[2, 3]))
+
+    runs = [
+        sampler.generate(
+            cloud, barrett, 0.0, None, score, lambda g: True, np.random.default_rng(3)
+        )
+        for _ in range(2)
+    ]
+    a, b = (r.best for r in runs)
+    assert a is not None and b is not None
+    assert _same(a.grasp, b.grasp)
