@@ -10,9 +10,12 @@ the object): a real hand closing on a flat object lying on a table has its finge
 the table and slide or stall there. When a finger stopped on the support, the hand retreats
 along its approach (at most ``max_retreat_m``) until the lowest point of its fingers' closing
 sweep grazes the plane, and closes again there; the better of the two closings is kept (as
-the Panda retreats, ``panda.py``). A candidate is rejected when any link starts inside the
+the Panda retreats, ``panda.py``). A candidate whose pre-shape goes through the support is
+tried again levelled (approaching straight down, as the Panda levels over a flat object). A
+candidate is rejected when any link starts inside the
 cloud (``collision``), the pre-shape comes within ``contact_band_m`` of the support plane or
-the closed palm goes below it (``support``),
+the closed palm goes below it (``support``), the fingers' pressing directions do not oppose
+each other (``no opposition``: they push the object into the table or along it),
 or fewer than two fingers touch the object with a contact link (``no contact``).
 
 Everything is in the hand (root link) frame; each closing is computed for all steps of the
@@ -42,6 +45,7 @@ if TYPE_CHECKING:
     from taskgrasp_plugins.grippers.eigengrasp_batch import BatchClosing
 
 Float = NDArray[np.float64]
+Bool = NDArray[np.bool_]
 HANDS_DIR = Path(__file__).resolve().parent / "hands"
 
 
@@ -99,11 +103,40 @@ def grid_lookup(padded: NDArray[np.bool_], origin: Float, voxel_m: float, points
     return padded.reshape(-1)[flat]
 
 
+# Rejection reasons, the most telling first: a candidate rejected for several (at several
+# spreads) is counted under the first of them.
+REASONS = ("collision", "support", "no opposition", "no contact")
 # How far above the support band the retreat puts the lowest point of the fingers' sweep.
 SWEEP_MARGIN_M = 0.0005
 # A retreat along the approach raises the hand by -approach_z per metre; below this the
 # approach is too nearly horizontal for a retreat to lift the fingers off the support.
 MIN_RETREAT_RISE = 0.3
+
+
+def imbalance(directions: Float) -> float:
+    """How far the contacts' pressing directions (k, 3) are from balancing: the distance from
+    the origin to their convex hull (0: some positive combination of them cancels, the
+    fingers squeeze the object between them; 1: they all push the same way, so only the table
+    or the palm holds the object against them).
+
+    Exact for the few contacts of a hand: the nearest point of every face (subset) of the
+    hull to the origin, kept where its barycentric weights are all positive.
+    """
+    d = np.asarray(directions, dtype=np.float64)
+    k = len(d)
+    best = np.inf
+    for mask in range(1, 1 << k):
+        sub = d[[i for i in range(k) if mask >> i & 1]]
+        if len(sub) == 1:
+            best = min(best, float(np.linalg.norm(sub[0])))
+            continue
+        # The nearest point of the affine hull: sub[0] + E w, with E the edges from sub[0].
+        E = (sub[1:] - sub[0]).T
+        w, *_ = np.linalg.lstsq(E, -sub[0], rcond=None)
+        bary = np.concatenate([[1.0 - w.sum()], w])
+        if np.all(bary >= -1e-12):
+            best = min(best, float(np.linalg.norm(sub[0] + E @ w)))
+    return best
 
 
 def hull_lowest_z(T_world_link: Float, hull_vertices: Float) -> Float:
@@ -146,6 +179,26 @@ def retreat_m(
     return np.where(ok, d, 0.0)
 
 
+def levelled(T_world_hand: Float, T_hand_tcp: Float, max_level_rad: float) -> tuple[Float, Bool]:
+    """Hand poses (n, 4, 4) turned so the approach points straight down, the TCP where it was
+    and the closing axis y kept in its vertical plane; and which of them could be levelled
+    (tilted by more than 1e-9 rad and at most ``max_level_rad``, y not near vertical)."""
+    T_g = T_world_hand @ T_hand_tcp
+    z = T_g[:, :3, 2]
+    tilt = np.arccos(np.clip(-z[:, 2], -1.0, 1.0))
+    y = T_g[:, :3, 1].copy()
+    y[:, 2] = 0.0
+    n_y = np.linalg.norm(y, axis=1)
+    ok = (tilt > 1e-9) & (tilt <= max_level_rad) & (n_y > 0.2)
+    y = y / np.maximum(n_y, 1e-12)[:, None]
+    down = np.broadcast_to(np.array([0.0, 0.0, -1.0]), y.shape)
+    out = T_g.copy()
+    out[:, :3, 0] = np.cross(y, down)
+    out[:, :3, 1] = y
+    out[:, :3, 2] = down
+    return out @ invert(T_hand_tcp), ok
+
+
 def retreated(T_world_hand: Float, d_m: Float) -> Float:
     """Hand poses (n, 4, 4) moved back by ``d_m`` (n,) along their approach (the z axis)."""
     out = np.array(T_world_hand, dtype=np.float64, copy=True)
@@ -184,6 +237,14 @@ class EigengraspHand:
             pre-shape keeps every link ``contact_band_m`` above it.
         max_retreat_m: how far the hand may retreat along its approach when a finger stopped
             on the support (0: never).
+        max_imbalance: a closing whose contacts' pressing directions come no nearer than this
+            to balancing (:func:`imbalance`) is rejected (``no opposition``): its fingers push
+            the object one way, into the table (fingertips on its top) or along it (fingers on
+            one side). 0.5 is about a 30 degree friction cone; 1.0 keeps every closing.
+        max_level_deg: a candidate whose pre-shapes go through the support and whose approach
+            is at most this far from straight down is tried again levelled: approaching
+            straight down, the TCP where it was (an open BarrettHand reaches 14 cm sideways,
+            so a 25 degree tilt puts a fingertip 5 cm into the table); 0: never.
     """
 
     @checked("gripper")
@@ -208,6 +269,8 @@ class EigengraspHand:
         fingers_stop_at_support: bool = True,
         support_tolerance_m: Annotated[float, Range(0.0, 0.01)] = 0.001,
         max_retreat_m: Annotated[float, Range(0.0, 0.2)] = 0.08,
+        max_imbalance: Annotated[float, Range(0.0, 1.0)] = 0.5,
+        max_level_deg: Annotated[float, Range(0.0, 90.0)] = 45.0,
     ) -> None:
         path = Path(description)
         if not path.suffix:
@@ -239,6 +302,8 @@ class EigengraspHand:
         self.fingers_stop_at_support = bool(fingers_stop_at_support)
         self.support_tolerance_m = float(support_tolerance_m)
         self.max_retreat_m = float(max_retreat_m) if self.fingers_stop_at_support else 0.0
+        self.max_imbalance = float(max_imbalance)
+        self.max_level_rad = float(np.radians(max_level_deg))
         if not self.preshape_values or not all(0 <= v < 1 for v in self.preshape_values):
             raise ConfigError(
                 f"gripper.preshape_values: expected fractions in [0, 1), got {preshape_values}"
@@ -359,10 +424,11 @@ class EigengraspHand:
         """Close from the pre-shape at ``T_world_gripper``; None (with ``last_rejection``) if
         it collides, reaches below the support, or touches with fewer than two fingers.
 
-        Per spread: one closing at the pose, and, if a finger stopped on the support, one
-        more with the hand retreated along its approach (:func:`retreat_m`); the closing
-        with the most contacts (then the straightest pressing) over all of them wins, the
-        first on a tie."""
+        Per spread: one closing at the pose; if a finger stopped on the support, one more
+        with the hand retreated along its approach (:func:`retreat_m`); if the pre-shapes
+        went through the support, one more levelled (:func:`levelled`), and that one's
+        retreat. The closing with the most contacts (then the straightest pressing) over all
+        of them wins, the first on a tie."""
         spec = self.spec
         T_world_gripper = np.asarray(T_world_gripper, dtype=np.float64)
         T_world_hand = T_world_gripper @ invert(spec.T_hand_tcp)
@@ -373,13 +439,20 @@ class EigengraspHand:
         best: tuple[tuple[int, float], Grasp] | None = None
         reasons: list[str] = []
         for spread in self._spreads():
-            attempts = [T_world_hand]
-            for i in range(2):
-                if i >= len(attempts):
-                    break
-                result, back = self._close_at(cloud, spread, attempts[i], support_z_m)
-                if i == 0 and back > 0:
-                    attempts.append(retreated(attempts[0][None], np.array([back]))[0])
+            # The pose; then its retreat (a finger stopped on the support) or its levelled
+            # pose (the pre-shape went through the support); then the levelled pose's retreat.
+            attempts: list[tuple[Float, str]] = [(T_world_hand, "pose")]
+            i = 0
+            while i < len(attempts):
+                T_h, kind = attempts[i]
+                i += 1
+                result, back, blocked = self._close_at(cloud, spread, T_h, support_z_m)
+                if kind != "retreat" and back > 0:
+                    attempts.append((retreated(T_h[None], np.array([back]))[0], "retreat"))
+                if kind == "pose" and blocked and self.max_level_rad > 0:
+                    T_l, ok = levelled(T_h[None], spec.T_hand_tcp, self.max_level_rad)
+                    if ok[0]:
+                        attempts.append((T_l[0], "level"))
                 if isinstance(result, str):
                     reasons.append(result)
                     continue
@@ -393,7 +466,7 @@ class EigengraspHand:
                     best = (key, grasp)
         if best is None:
             # The most telling reason: a collision or support hit before a missing contact.
-            for reason in ("collision", "support", "no contact"):
+            for reason in REASONS:
                 if reason in reasons:
                     self.last_rejection = reason
                     break
@@ -403,17 +476,19 @@ class EigengraspHand:
 
     def _close_at(
         self, cloud: SurfaceCloud, spread: Float, T_world_hand: Float, support_z_m: float
-    ) -> tuple[Grasp | str, float]:
-        """One closing at hand pose ``T_world_hand``: the grasp or the reason, and the
-        retreat (m) that would lift a finger stopped on the support off it (0: none)."""
+    ) -> tuple[Grasp | str, float, bool]:
+        """One closing at hand pose ``T_world_hand``: the grasp or the reason, the retreat
+        (m) that would lift a finger stopped on the support off it (0: none), and whether
+        the pre-shapes went through the support."""
         p_hand = transform_points(invert(T_world_hand), cloud.points_world)
         near = np.flatnonzero(np.linalg.norm(p_hand, axis=1) <= self._reach_m)
         if len(near) < 2:
-            return "no contact", 0.0
+            return "no contact", 0.0, False
         pts, normals = p_hand[near], cloud.normals_world[near]
         self._tree: cKDTree | None = None  # built when a candidate gets to its contacts
         self._T_world_hand = T_world_hand
-        return self._close_once(spread, pts, normals, T_world_hand, support_z_m)
+        result, back = self._close_once(spread, pts, normals, T_world_hand, support_z_m)
+        return result, back, back < 0 and result == "support"
 
     def _spreads(self) -> list[Float]:
         """Amplitude vectors of the pre-shapes to try (one per spread value)."""
@@ -458,7 +533,7 @@ class EigengraspHand:
                 break
             first = first or reason
         else:
-            return first, 0.0
+            return first, -1.0  # -1: no pre-shape (see _close_at)
         lo = float(a0[ci])
         steps = np.linspace(lo, hi, self.close_steps)
         fingers = spec.fingers
@@ -526,6 +601,8 @@ class EigengraspHand:
             return "no contact", back
         if self._below_support(self._poses(q_final[None]), T_world_hand, support_z_m, final=True):
             return "support", back
+        if imbalance(np.array(directions)) > self.max_imbalance:
+            return "no opposition", back
         a_final = a0.copy()
         a_final[ci] = float(np.mean(stop[touching]))  # fingers stop at different amplitudes
         return Grasp(

@@ -32,8 +32,11 @@ from taskgrasp_core.geometry import column_median, invert, transform_points
 from taskgrasp_core.hands import link_poses
 from taskgrasp_core.types import Grasp, SurfaceCloud
 from taskgrasp_plugins.grippers.eigengrasp import (
+    REASONS,
     grid_lookup,
     hull_lowest_z,
+    imbalance,
+    levelled,
     retreat_m,
     retreated,
     sweep_lowest_z,
@@ -169,12 +172,12 @@ class _Closings:
 class _Attempt:
     """One pass of closings: per closing a reason or (key, index into ``closings``,
     contacts), the closings that got past their pre-shape, the retreat each asks for (m, 0:
-    none), and reasons of retreats that could not be tried."""
+    none), and whether its pre-shapes went through the support."""
 
     results: list[str | tuple[tuple[int, float], int, list]]
     closings: _Closings | None
     retreat: Float
-    extra_reasons: dict[int, str]
+    blocked: Bool
 
 
 class BatchClosing:
@@ -299,10 +302,9 @@ class BatchClosing:
         """Close from the pre-shape at each of ``T_world_gripper`` (C, 4, 4): per pose the
         grasp or None, and the reason ("" for a grasp), as ``close_on`` gives them.
 
-        Every candidate x spread closes at its pose; those with a finger stopped on the
-        support close once more, retreated along the approach; per candidate the best of
-        all its closings wins, in the reference's order (spread by spread, the pose before
-        its retreat)."""
+        Every candidate x spread closes at its pose and is followed up as ``close_on`` does
+        (:meth:`_all_attempts`: retreated, levelled); per candidate the best of all its
+        closings wins, in the reference's order (spread by spread, the pose first)."""
         Tg = np.asarray(T_world_gripper, dtype=np.float64).reshape(-1, 4, 4)
         n_c, n_s = len(Tg), len(self.spreads)
         self.cloud_data(cloud)
@@ -318,34 +320,16 @@ class BatchClosing:
         # Closings: every live candidate x spread.
         kc = np.repeat(live, n_s)  # candidate of each closing
         ks = np.tile(np.arange(n_s), len(live))  # spread of each closing
-        first = self._attempt(T_wh[kc], kc, ks, support_z_m, cloud)
-        # Closings with a finger stopped on the support, once more from their retreat.
-        sel = np.flatnonzero(first.retreat > 0)
-        second: _Attempt | None = None
-        second_of: dict[int, int] = {}
-        if len(sel):
-            T_back = retreated(T_wh[kc[sel]], first.retreat[sel])
-            ok = self._live(T_back)
-            sel, T_back = sel[ok], T_back[ok]
-            if len(sel):
-                # Palm tests are remembered per pose: keys past the candidates' own.
-                keys = n_c + np.arange(len(sel))
-                second = self._attempt(T_back, keys, ks[sel], support_z_m, cloud)
-                second_of = {int(k): j for j, k in enumerate(sel)}
-            for k in first.retreat.nonzero()[0]:
-                if int(k) not in second_of:
-                    first.extra_reasons[int(k)] = "no contact"  # the retreat reaches nothing
+        tries = self._all_attempts(T_wh[kc], ks, support_z_m, cloud)
         for i, c in enumerate(live):
             best: tuple[tuple[int, float], _Attempt, int, list] | None = None
             found: list[str] = []
             for s in range(n_s):
-                k = i * n_s + s
-                tries: list[tuple[_Attempt, int]] = [(first, k)]
-                if k in second_of and second is not None:
-                    tries.append((second, second_of[k]))
-                elif k in first.extra_reasons:
-                    found.append(first.extra_reasons[k])
-                for att, j in tries:
+                for entry in tries[i * n_s + s]:
+                    if isinstance(entry, str):
+                        found.append(entry)
+                        continue
+                    att, j = entry
                     r = att.results[j]
                     if isinstance(r, str):
                         found.append(r)
@@ -357,11 +341,55 @@ class BatchClosing:
                 grasps[c], reasons[c] = self._grasp(att.closings, best[2], best[3]), ""
                 continue
             # The most telling reason: a collision or support hit before a missing contact.
-            for reason in ("collision", "support", "no contact"):
+            for reason in REASONS:
                 if reason in found:
                     reasons[c] = reason
                     break
         return grasps, reasons
+
+    def _all_attempts(
+        self, T_wh: Float, ks: Int, support_z_m: float, cloud: SurfaceCloud
+    ) -> list[list[tuple[_Attempt, int] | str]]:
+        """Every closing (n) at its pose, then as the reference follows it up: retreated when
+        a finger stopped on the support, levelled when its pre-shapes went through the
+        support, and a levelled pose retreated in turn. Per closing, its attempts in the
+        reference's order: (pass, index in it), or "no contact" for a pose with nothing in
+        reach."""
+        hand = self.hand
+        n = len(T_wh)
+        tries: list[list[tuple[_Attempt, int] | str]] = [[] for _ in range(n)]
+        todo: list[tuple[str, Int, Float]] = [("pose", np.arange(n), T_wh)]
+        key0 = 0
+        while todo:
+            kind, ids, T = todo.pop(0)
+            if kind != "pose":  # the candidates were checked for points in reach already
+                ok = np.zeros(len(ids), dtype=bool)
+                ok[self._live(T)] = True
+                for k in ids[~ok]:
+                    tries[int(k)].append("no contact")
+                ids, T = ids[ok], T[ok]
+            if len(ids) == 0:
+                continue
+            # Palm tests are remembered per pose: a pose's spreads share theirs.
+            if kind == "pose":
+                keys = np.asarray(ids // len(self.spreads), dtype=np.int64)
+            else:
+                keys = key0 + np.arange(len(ids))
+            key0 = max(key0, int(keys.max()) + 1) + n
+            att = self._attempt(T, keys, ks[ids], support_z_m, cloud)
+            for j, k in enumerate(ids):
+                tries[int(k)].append((att, j))
+            if kind != "retreat":
+                sel = np.flatnonzero(att.retreat > 0)
+                if len(sel):
+                    todo.append(("retreat", ids[sel], retreated(T[sel], att.retreat[sel])))
+            if kind == "pose" and hand.max_level_rad > 0:
+                sel = np.flatnonzero(att.blocked)
+                if len(sel):
+                    T_l, ok = levelled(T[sel], self.spec.T_hand_tcp, hand.max_level_rad)
+                    if ok.any():
+                        todo.append(("level", ids[sel[ok]], T_l[ok]))
+        return tries
 
     def _live(self, T_wh: Float) -> Int:
         """Indices of the hand poses (n, 4, 4) with at least two cloud points in reach."""
@@ -383,8 +411,9 @@ class BatchClosing:
         done = np.flatnonzero(kp >= 0)
         results: list[str | tuple[tuple[int, float], int, list]] = list(why)
         retreat = np.zeros(n)
+        blocked = (kp < 0) & (np.array(why, dtype=object) == "support")
         if len(done) == 0:
-            return _Attempt(results, None, retreat, {})
+            return _Attempt(results, None, retreat, blocked)
         b = self._close(T_wh, done, ks[done], kp[done], support_z_m)
         retreat[done] = b.retreat
         for j, k in enumerate(done):
@@ -396,13 +425,15 @@ class BatchClosing:
                 results[k] = "no contact"
             elif b.low[j]:
                 results[k] = "support"
+            elif imbalance(np.array([c[2] for c in contacts])) > self.hand.max_imbalance:
+                results[k] = "no opposition"
             else:
                 d = np.array([c[2] for c in contacts])
                 nrm = np.array([c[1] for c in contacts])
                 press = -np.einsum("ij,ij->i", d, nrm)
                 # More contacts first, then fingers that press straight into the surface.
                 results[k] = ((len(contacts), float(press.mean())), j, contacts)
-        return _Attempt(results, b, retreat, {})
+        return _Attempt(results, b, retreat, blocked)
 
     def _preshapes(
         self,

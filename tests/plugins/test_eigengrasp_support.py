@@ -17,7 +17,12 @@ import pytest
 from taskgrasp_core.geometry import invert, make_pose, rotation_about
 from taskgrasp_core.hands import link_poses
 from taskgrasp_core.types import Grasp, ScoredGrasp
-from taskgrasp_plugins.grippers.eigengrasp import EigengraspHand, hull_lowest_z, retreat_m
+from taskgrasp_plugins.grippers.eigengrasp import (
+    EigengraspHand,
+    hull_lowest_z,
+    imbalance,
+    retreat_m,
+)
 from taskgrasp_plugins.grippers.sampling import SeedSampler, palm_frame
 from tests.plugins.test_eigengrasp_batch import _box_cloud, _check_agree, _same
 
@@ -140,11 +145,43 @@ def test_same_seed_same_grasp_on_the_bar(barrett):
         return ScoredGrasp(g, {}, float(len(g.contacts_world)) - float(g.T_world_gripper[2, 3]))
 
     runs = [
-        sampler.generate(
-            cloud, barrett, 0.0, None, score, lambda g: True, np.random.default_rng(3)
-        )
+        sampler.generate(cloud, barrett, 0.0, None, score, lambda g: True, np.random.default_rng(3))
         for _ in range(2)
     ]
     a, b = (r.best for r in runs)
     assert a is not None and b is not None
     assert _same(a.grasp, b.grasp)
+
+
+def test_imbalance_of_pressing_directions_by_hand():
+    y, z = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    assert imbalance(np.array([y, -y])) == pytest.approx(0.0, abs=1e-12)  # a pinch
+    assert imbalance(np.array([-y, -y, y])) == pytest.approx(0.0, abs=1e-12)  # F1, F2 vs F3
+    assert imbalance(np.array([-y, -y])) == pytest.approx(1.0)  # two fingers on one side
+    # Fingertips pressing down on a top face from both sides, 30 degrees off vertical: the
+    # nearest point of the segment is the midpoint, cos 30 from the origin.
+    s, c = math.sin(math.radians(30)), math.cos(math.radians(30))
+    assert imbalance(np.array([[0, s, -c], [0, -s, -c]])) == pytest.approx(c)
+    # Three fingers 120 degrees apart in a plane balance; tilted 40 degrees down they do not:
+    # the hull's nearest point is the centre of the triangle, sin 40 below the origin.
+    ring = [rotation_about(z, 2 * math.pi * i / 3) @ y for i in range(3)]
+    assert imbalance(np.array(ring)) == pytest.approx(0.0, abs=1e-12)
+    t = math.radians(40)
+    tilted = [math.cos(t) * r - math.sin(t) * z for r in ring]
+    assert imbalance(np.array(tilted)) == pytest.approx(math.sin(t))
+
+
+def test_closings_whose_fingers_do_not_oppose_are_rejected(barrett):
+    cloud = _box_cloud(BAR, spacing_m=0.003)
+    poses = _top_poses(cloud)
+    loose = EigengraspHand(description="barrett", max_imbalance=1.0)
+    grasps, _ = barrett.close_many(cloud, poses, 0.0)
+    kept, reasons = loose.close_many(cloud, poses, 0.0)
+    for g in grasps:
+        if g is not None:
+            assert imbalance(g.finger_directions_world) <= barrett.max_imbalance
+    pushed = [g for g in kept if g is not None and imbalance(g.finger_directions_world) > 0.5]
+    # Without the test some closings only push the bar (fingertips on its top); with it,
+    # exactly those candidates are rejected as "no opposition" or find an opposing closing.
+    assert pushed
+    assert sum(g is not None for g in grasps) <= sum(g is not None for g in kept)
