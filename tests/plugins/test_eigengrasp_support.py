@@ -185,3 +185,30 @@ def test_closings_whose_fingers_do_not_oppose_are_rejected(barrett):
     # exactly those candidates are rejected as "no opposition" or find an opposing closing.
     assert pushed
     assert sum(g is not None for g in grasps) <= sum(g is not None for g in kept)
+
+
+def test_a_tilted_candidate_whose_open_hand_goes_through_the_table_is_levelled(barrett):
+    cloud = _box_cloud(BAR, spacing_m=0.003)
+    top = _top_poses(cloud)
+    # Tilt each top pose by 25 degrees about its closing axis, about the TCP: the open
+    # fingers (14 cm long) then reach about 6 cm into the table.
+    tilt = make_pose(rotation_about((0, 1, 0), math.radians(25)))
+    poses = np.array([T @ tilt for T in top])
+    stiff = EigengraspHand(description="barrett", max_level_deg=0.0)
+    stiff_grasps, stiff_reasons = stiff.close_many(cloud, poses, 0.0)
+    assert stiff_reasons.count("support") >= len(poses) // 2
+    grasps, _ = barrett.close_many(cloud, poses, 0.0)
+    found = [(T, g) for T, g in zip(poses, grasps, strict=True) if g is not None]
+    levelled = [(T, g) for T, g in found if not np.allclose(g.T_world_gripper[:3, 2], T[:3, 2])]
+    assert levelled
+    assert len(found) > sum(g is not None for g in stiff_grasps)
+    for T, g in levelled:
+        G = g.T_world_gripper
+        assert G[:3, 2] == pytest.approx([0.0, 0.0, -1.0], abs=1e-9)  # straight down
+        # The TCP stays above the seed's TCP (levelled about it, maybe retreated up).
+        assert G[:2, 3] == pytest.approx(T[:2, 3], abs=1e-9)
+        assert G[2, 3] >= T[2, 3] - 1e-9
+    # As many grasps as from the top poses themselves: levelling undoes the tilt.
+    upright, _ = barrett.close_many(cloud, top, 0.0)
+    assert len(levelled) <= sum(g is not None for g in upright)
+    assert "" in _check_agree(barrett, cloud, poses[:9], support_z_m=0.0)
