@@ -119,22 +119,29 @@ def imbalance(directions: Float) -> float:
     fingers squeeze the object between them; 1: they all push the same way, so only the table
     or the palm holds the object against them).
 
-    Exact for the few contacts of a hand: the nearest point of every face (subset) of the
-    hull to the origin, kept where its barycentric weights are all positive.
+    Exact: the nearest point of every face of the hull (every subset of the directions) to
+    the origin, kept where its barycentric weights are all positive; points and segments in
+    closed form, larger faces by least squares.
     """
     d = np.asarray(directions, dtype=np.float64)
     k = len(d)
-    best = np.inf
+    best = float(np.min(np.sqrt(np.einsum("ij,ij->i", d, d)))) if k else np.inf
+    for i in range(k):
+        for j in range(i + 1, k):
+            e = d[j] - d[i]
+            ee = float(e @ e)
+            if ee > 0:
+                t = min(max(-float(d[i] @ e) / ee, 0.0), 1.0)
+                best = min(best, float(np.linalg.norm(d[i] + t * e)))
     for mask in range(1, 1 << k):
-        sub = d[[i for i in range(k) if mask >> i & 1]]
-        if len(sub) == 1:
-            best = min(best, float(np.linalg.norm(sub[0])))
+        idx = [i for i in range(k) if mask >> i & 1]
+        if len(idx) < 3:
             continue
+        sub = d[idx]
         # The nearest point of the affine hull: sub[0] + E w, with E the edges from sub[0].
         E = (sub[1:] - sub[0]).T
         w, *_ = np.linalg.lstsq(E, -sub[0], rcond=None)
-        bary = np.concatenate([[1.0 - w.sum()], w])
-        if np.all(bary >= -1e-12):
+        if np.all(w >= -1e-12) and w.sum() <= 1.0 + 1e-12:
             best = min(best, float(np.linalg.norm(sub[0] + E @ w)))
     return best
 
@@ -145,6 +152,18 @@ def hull_lowest_z(T_world_link: Float, hull_vertices: Float) -> Float:
     The one formula both closings (:class:`EigengraspHand` and the batch) use, so a finger
     stops at the support plane at the same step in both, to the last bit."""
     return (T_world_link[..., 2, :3] @ hull_vertices.T).min(axis=-1) + T_world_link[..., 2, 3]
+
+
+def hull_corners(points: Float) -> Float:
+    """The corners of the convex hull of ``points`` (V, 3), in their order: a link's lowest
+    point in any pose is one of them, so the support tests read these few instead of every
+    piece's vertices. All of ``points`` where they span no volume."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return points[np.sort(ConvexHull(points).vertices)]
+    except (QhullError, ValueError):
+        return points
 
 
 def sweep_lowest_z(T_world_hand: Float, poses: Float, hulls: Sequence[Float]) -> Float:
@@ -268,7 +287,7 @@ class EigengraspHand:
         max_force_n: Annotated[float, Range(0.0, 500.0, low_open=True)] | None = None,
         fingers_stop_at_support: bool = True,
         support_tolerance_m: Annotated[float, Range(0.0, 0.01)] = 0.001,
-        max_retreat_m: Annotated[float, Range(0.0, 0.2)] = 0.08,
+        max_retreat_m: Annotated[float, Range(0.0, 0.1)] = 0.08,
         max_imbalance: Annotated[float, Range(0.0, 1.0)] = 0.5,
         max_level_deg: Annotated[float, Range(0.0, 90.0)] = 45.0,
     ) -> None:
@@ -309,6 +328,9 @@ class EigengraspHand:
                 f"gripper.preshape_values: expected fractions in [0, 1), got {preshape_values}"
             )
         self.geometry: dict[str, LinkGeometry] = link_geometry(spec, point_spacing_m)
+        self.support_hulls = {
+            link: hull_corners(g.hull_vertices) for link, g in self.geometry.items()
+        }
         self.last_rejection = ""
         self._grid: tuple[SurfaceCloud, BandGrid] | None = None
         self._fk_cache: dict[bytes, dict[str, Float]] = {}
@@ -572,7 +594,7 @@ class EigengraspHand:
             poses = self._poses(spec.posture(a))
             stacked = np.stack([poses[link] for link in moving], axis=1)[None]  # (1, T, M, 4, 4)
             low = sweep_lowest_z(
-                T_world_hand[None], stacked, [self.geometry[x].hull_vertices for x in moving]
+                T_world_hand[None], stacked, [self.support_hulls[x] for x in moving]
             )
             back = float(
                 retreat_m(
@@ -666,9 +688,9 @@ class EigengraspHand:
         go below the plane."""
         if not self.fingers_stop_at_support:
             return self._lowest_z_at(poses, T_world_hand) < support_z_m
-        for link, geom in self.geometry.items():
+        for link, hull in self.support_hulls.items():
             T = T_world_hand @ poses[link][0]
-            z = float(hull_lowest_z(T, geom.hull_vertices))
+            z = float(hull_lowest_z(T, hull))
             if z < support_z_m + self._support_allowance(link, final):
                 return True
         return False
@@ -721,7 +743,7 @@ class EigengraspHand:
                 for link in finger.links:
                     if link in self._moving and link in self.geometry:
                         T = self._T_world_hand @ poses[link]
-                        low = hull_lowest_z(T, self.geometry[link].hull_vertices)
+                        low = hull_lowest_z(T, self.support_hulls[link])
                         touch[:, f] |= low < self._support_z + self.contact_band_m
             links = [link for link in finger.links if link in dist]
             if not links:

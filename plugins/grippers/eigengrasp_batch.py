@@ -498,14 +498,14 @@ class BatchClosing:
             return self._lowest_z(T_world_link) < support_z_m
         out = np.zeros(len(T_world_link), dtype=bool)
         for li, link in enumerate(self.links):
-            z = hull_lowest_z(T_world_link[:, li], hand.geometry[link].hull_vertices)
+            z = hull_lowest_z(T_world_link[:, li], hand.support_hulls[link])
             out |= z < support_z_m + hand._support_allowance(link, final)
         return out
 
     def _on_support(self, T_world_link: Float, link: str, support_z_m: float) -> Bool:
         """Whether ``link`` at world poses (n, 4, 4) is within the contact band of the support
         plane (or below it): the plane stops the finger there."""
-        hv = self.hand.geometry[link].hull_vertices
+        hv = self.hand.support_hulls[link]
         return hull_lowest_z(T_world_link, hv) < support_z_m + self.hand.contact_band_m
 
     def _palm_inside(self, T_world_hand: Float, cloud: SurfaceCloud) -> bool:
@@ -655,7 +655,7 @@ class BatchClosing:
         if hand.max_retreat_m > 0 and len(rows):
             mids = [li for li, link in enumerate(self.links) if link in self.moving]
             sweep = self.step_poses[ks[rows], kp[rows]][:, :, mids]  # (r, T, M, 4, 4)
-            hulls = [hand.geometry[self.links[li]].hull_vertices for li in mids]
+            hulls = [hand.support_hulls[self.links[li]] for li in mids]
             low_z = sweep_lowest_z(T_wh[rows], sweep, hulls)
             retreat[rows] = retreat_m(
                 low_z, T_wh[rows, 2, 2], support_z_m, hand.contact_band_m, hand.max_retreat_m
