@@ -4,9 +4,19 @@ From the pre-shape, the hand moves along its closing eigengrasp. Each finger sto
 first touches the cloud (its links come within ``contact_band_m`` of a cloud point), as the
 BarrettHand's breakaway clutches stop a finger whose proximal link is blocked while the others
 go on; a hand with a spread eigengrasp tries several spread amplitudes and keeps the closing
-with the most contacts. A candidate is rejected when any link starts inside the cloud
-(``collision``), any part of the hand goes below the support plane (``support``), or fewer
-than two fingers touch the object with a contact link (``no contact``).
+with the most contacts. The support plane stops a finger as the cloud does (a finger whose
+moving links come within ``contact_band_m`` of the plane stops there, touching the table, not
+the object): a real hand closing on a flat object lying on a table has its fingertips meet
+the table and slide or stall there. When a finger stopped on the support, the hand retreats
+along its approach (at most ``max_retreat_m``) until the lowest point of its fingers' closing
+sweep grazes the plane, and closes again there; the better of the two closings is kept (as
+the Panda retreats, ``panda.py``). A candidate whose pre-shape goes through the support is
+tried again levelled (approaching straight down, as the Panda levels over a flat object). A
+candidate is rejected when any link starts inside the
+cloud (``collision``), the pre-shape comes within ``contact_band_m`` of the support plane or
+the closed palm goes below it (``support``), the fingers' pressing directions do not oppose
+each other (``no opposition``: they push the object into the table or along it),
+or fewer than two fingers touch the object with a contact link (``no contact``).
 
 Everything is in the hand (root link) frame; each closing is computed for all steps of the
 eigengrasp at once (batched forward kinematics, one lookup of every finger point in a voxel
@@ -35,6 +45,7 @@ if TYPE_CHECKING:
     from taskgrasp_plugins.grippers.eigengrasp_batch import BatchClosing
 
 Float = NDArray[np.float64]
+Bool = NDArray[np.bool_]
 HANDS_DIR = Path(__file__).resolve().parent / "hands"
 
 
@@ -92,6 +103,128 @@ def grid_lookup(padded: NDArray[np.bool_], origin: Float, voxel_m: float, points
     return padded.reshape(-1)[flat]
 
 
+# Rejection reasons, the most telling first: a candidate rejected for several (at several
+# spreads) is counted under the first of them.
+REASONS = ("collision", "support", "no opposition", "no contact")
+# How far above the support band the retreat puts the lowest point of the fingers' sweep.
+SWEEP_MARGIN_M = 0.0005
+# A retreat along the approach raises the hand by -approach_z per metre; below this the
+# approach is too nearly horizontal for a retreat to lift the fingers off the support.
+MIN_RETREAT_RISE = 0.3
+
+
+def imbalance(directions: Float) -> float:
+    """How far the contacts' pressing directions (k, 3) are from balancing: the distance from
+    the origin to their convex hull (0: some positive combination of them cancels, the
+    fingers squeeze the object between them; 1: they all push the same way, so only the table
+    or the palm holds the object against them).
+
+    Exact: the nearest point of every face of the hull (every subset of the directions) to
+    the origin, kept where its barycentric weights are all positive; points and segments in
+    closed form, larger faces by least squares.
+    """
+    d = np.asarray(directions, dtype=np.float64)
+    k = len(d)
+    best = float(np.min(np.sqrt(np.einsum("ij,ij->i", d, d)))) if k else np.inf
+    for i in range(k):
+        for j in range(i + 1, k):
+            e = d[j] - d[i]
+            ee = float(e @ e)
+            if ee > 0:
+                t = min(max(-float(d[i] @ e) / ee, 0.0), 1.0)
+                best = min(best, float(np.linalg.norm(d[i] + t * e)))
+    for mask in range(1, 1 << k):
+        idx = [i for i in range(k) if mask >> i & 1]
+        if len(idx) < 3:
+            continue
+        sub = d[idx]
+        # The nearest point of the affine hull: sub[0] + E w, with E the edges from sub[0].
+        E = (sub[1:] - sub[0]).T
+        w, *_ = np.linalg.lstsq(E, -sub[0], rcond=None)
+        if np.all(w >= -1e-12) and w.sum() <= 1.0 + 1e-12:
+            best = min(best, float(np.linalg.norm(sub[0] + E @ w)))
+    return best
+
+
+def hull_lowest_z(T_world_link: Float, hull_vertices: Float) -> Float:
+    """Lowest world z of a link's hull vertices (V, 3) for link poses (..., 4, 4): (...).
+
+    The one formula both closings (:class:`EigengraspHand` and the batch) use, so a finger
+    stops at the support plane at the same step in both, to the last bit."""
+    return (T_world_link[..., 2, :3] @ hull_vertices.T).min(axis=-1) + T_world_link[..., 2, 3]
+
+
+def hull_corners(points: Float) -> Float:
+    """The corners of the convex hull of ``points`` (V, 3), in their order: a link's lowest
+    point in any pose is one of them, so the support tests read these few instead of every
+    piece's vertices. All of ``points`` where they span no volume."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return points[np.sort(ConvexHull(points).vertices)]
+    except (QhullError, ValueError):
+        return points
+
+
+def sweep_lowest_z(T_world_hand: Float, poses: Float, hulls: Sequence[Float]) -> Float:
+    """Lowest world z the moving finger links reach along a closing sweep.
+
+    Args:
+        T_world_hand: (n, 4, 4) hand poses.
+        poses: (n, T, M, 4, 4) the M moving links at the T coarse closing steps, hand frame.
+        hulls: M hull vertex arrays (V_m, 3), in the order of ``poses``' links.
+
+    Returns:
+        (n,) the lowest z over the steps and links.
+    """
+    T = T_world_hand[:, None, None] @ poses
+    low = np.full(len(T_world_hand), np.inf)
+    for m, hv in enumerate(hulls):
+        low = np.minimum(low, hull_lowest_z(T[:, :, m], hv).min(axis=1))
+    return low
+
+
+def retreat_m(
+    low_z: Float, approach_z: Float, support_z_m: float, band_m: float, max_retreat_m: float
+) -> Float:
+    """How far each hand retreats along its approach (m) so that the lowest point of its
+    fingers' sweep ``low_z`` (n,) clears the support band by :data:`SWEEP_MARGIN_M`; 0 where
+    no retreat is needed, the approach is too flat (``approach_z`` > -MIN_RETREAT_RISE) or
+    the retreat would exceed ``max_retreat_m``."""
+    rise = -np.asarray(approach_z, dtype=np.float64)
+    need = support_z_m + band_m + SWEEP_MARGIN_M - np.asarray(low_z, dtype=np.float64)
+    d = need / np.maximum(rise, MIN_RETREAT_RISE)
+    ok = (need > 0) & (rise >= MIN_RETREAT_RISE) & (d <= max_retreat_m)
+    return np.where(ok, d, 0.0)
+
+
+def levelled(T_world_hand: Float, T_hand_tcp: Float, max_level_rad: float) -> tuple[Float, Bool]:
+    """Hand poses (n, 4, 4) turned so the approach points straight down, the TCP where it was
+    and the closing axis y kept in its vertical plane; and which of them could be levelled
+    (tilted by more than 1e-9 rad and at most ``max_level_rad``, y not near vertical)."""
+    T_g = T_world_hand @ T_hand_tcp
+    z = T_g[:, :3, 2]
+    tilt = np.arccos(np.clip(-z[:, 2], -1.0, 1.0))
+    y = T_g[:, :3, 1].copy()
+    y[:, 2] = 0.0
+    n_y = np.linalg.norm(y, axis=1)
+    ok = (tilt > 1e-9) & (tilt <= max_level_rad) & (n_y > 0.2)
+    y = y / np.maximum(n_y, 1e-12)[:, None]
+    down = np.broadcast_to(np.array([0.0, 0.0, -1.0]), y.shape)
+    out = T_g.copy()
+    out[:, :3, 0] = np.cross(y, down)
+    out[:, :3, 1] = y
+    out[:, :3, 2] = down
+    return out @ invert(T_hand_tcp), ok
+
+
+def retreated(T_world_hand: Float, d_m: Float) -> Float:
+    """Hand poses (n, 4, 4) moved back by ``d_m`` (n,) along their approach (the z axis)."""
+    out = np.array(T_world_hand, dtype=np.float64, copy=True)
+    out[:, :3, 3] -= d_m[:, None] * out[:, :3, 2]
+    return out
+
+
 class EigengraspHand:
     """A hand from its description, closed along its eigengrasps against a point cloud.
 
@@ -114,6 +247,23 @@ class EigengraspHand:
             they replace the sampler's tilts.
         point_spacing_m: spacing of the surface points of the links.
         max_force_n: finger force; None takes the description's.
+        fingers_stop_at_support: a finger whose moving links come within ``contact_band_m``
+            of the support plane stops there (False: the closing ignores the support and a
+            hand that reaches below it is rejected, the behaviour before issue 10 item 2).
+        support_tolerance_m: how far below the support plane a finger may end (twice this:
+            a bisection step; the table filter's ``fingertip_clearance_m`` allows 1 mm); the
+            palm and the links the closing does not move may not go below it at all, and the
+            pre-shape keeps every link ``contact_band_m`` above it.
+        max_retreat_m: how far the hand may retreat along its approach when a finger stopped
+            on the support (0: never).
+        max_imbalance: a closing whose contacts' pressing directions come no nearer than this
+            to balancing (:func:`imbalance`) is rejected (``no opposition``): its fingers push
+            the object one way, into the table (fingertips on its top) or along it (fingers on
+            one side). 0.5 is about a 30 degree friction cone; 1.0 keeps every closing.
+        max_level_deg: a candidate whose pre-shapes go through the support and whose approach
+            is at most this far from straight down is tried again levelled: approaching
+            straight down, the TCP where it was (an open BarrettHand reaches 14 cm sideways,
+            so a 25 degree tilt puts a fingertip 5 cm into the table); 0: never.
     """
 
     @checked("gripper")
@@ -135,6 +285,11 @@ class EigengraspHand:
         palm_rotations_deg: Annotated[Sequence[float], Range(-360.0, 360.0)] = (0.0, 60.0, 120.0),
         point_spacing_m: Annotated[float, Range(0.001, 0.05)] = 0.005,
         max_force_n: Annotated[float, Range(0.0, 500.0, low_open=True)] | None = None,
+        fingers_stop_at_support: bool = True,
+        support_tolerance_m: Annotated[float, Range(0.0, 0.01)] = 0.001,
+        max_retreat_m: Annotated[float, Range(0.0, 0.1)] = 0.08,
+        max_imbalance: Annotated[float, Range(0.0, 1.0)] = 0.5,
+        max_level_deg: Annotated[float, Range(0.0, 90.0)] = 45.0,
     ) -> None:
         path = Path(description)
         if not path.suffix:
@@ -163,11 +318,19 @@ class EigengraspHand:
             )
         self.seed_approach = seed_approach
         self.palm_rotations_deg = tuple(float(v) for v in palm_rotations_deg)
+        self.fingers_stop_at_support = bool(fingers_stop_at_support)
+        self.support_tolerance_m = float(support_tolerance_m)
+        self.max_retreat_m = float(max_retreat_m) if self.fingers_stop_at_support else 0.0
+        self.max_imbalance = float(max_imbalance)
+        self.max_level_rad = float(np.radians(max_level_deg))
         if not self.preshape_values or not all(0 <= v < 1 for v in self.preshape_values):
             raise ConfigError(
                 f"gripper.preshape_values: expected fractions in [0, 1), got {preshape_values}"
             )
         self.geometry: dict[str, LinkGeometry] = link_geometry(spec, point_spacing_m)
+        self.support_hulls = {
+            link: hull_corners(g.hull_vertices) for link, g in self.geometry.items()
+        }
         self.last_rejection = ""
         self._grid: tuple[SurfaceCloud, BandGrid] | None = None
         self._fk_cache: dict[bytes, dict[str, Float]] = {}
@@ -281,45 +444,73 @@ class EigengraspHand:
         self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
     ) -> Grasp | None:
         """Close from the pre-shape at ``T_world_gripper``; None (with ``last_rejection``) if
-        it collides, reaches below the support, or touches with fewer than two fingers."""
+        it collides, reaches below the support, or touches with fewer than two fingers.
+
+        Per spread: one closing at the pose; if a finger stopped on the support, one more
+        with the hand retreated along its approach (:func:`retreat_m`); if the pre-shapes
+        went through the support, one more levelled (:func:`levelled`), and that one's
+        retreat. The closing with the most contacts (then the straightest pressing) over all
+        of them wins, the first on a tie."""
         spec = self.spec
         T_world_gripper = np.asarray(T_world_gripper, dtype=np.float64)
         T_world_hand = T_world_gripper @ invert(spec.T_hand_tcp)
-        p_hand = transform_points(invert(T_world_hand), cloud.points_world)
-        near = np.flatnonzero(np.linalg.norm(p_hand, axis=1) <= self._reach_m)
-        if len(near) < 2:
-            self.last_rejection = "no contact"
-            return None
-        pts, normals = p_hand[near], cloud.normals_world[near]
-        self._tree: cKDTree | None = None  # built when a candidate gets to its contacts
         if self._grid is None or self._grid[0] is not cloud:
             self._grid = (cloud, BandGrid(cloud.points_world, self.contact_band_m))
         self._band = self._grid[1]
-        self._T_world_hand = T_world_hand
+        self._support_z = support_z_m
         best: tuple[tuple[int, float], Grasp] | None = None
         reasons: list[str] = []
         for spread in self._spreads():
-            result = self._close_once(spread, pts, normals, T_world_hand, support_z_m)
-            if isinstance(result, str):
-                reasons.append(result)
-                continue
-            grasp = result
-            # More contacts first, then fingers that press straight into the surface.
-            press = -np.einsum(
-                "ij,ij->i", grasp.finger_directions_world, grasp.contact_normals_world
-            )
-            key = (len(grasp.contacts_world), float(press.mean()))
-            if best is None or key > best[0]:
-                best = (key, grasp)
+            # The pose; then its retreat (a finger stopped on the support) or its levelled
+            # pose (the pre-shape went through the support); then the levelled pose's retreat.
+            attempts: list[tuple[Float, str]] = [(T_world_hand, "pose")]
+            i = 0
+            while i < len(attempts):
+                T_h, kind = attempts[i]
+                i += 1
+                result, back, blocked = self._close_at(cloud, spread, T_h, support_z_m)
+                if kind != "retreat" and back > 0:
+                    attempts.append((retreated(T_h[None], np.array([back]))[0], "retreat"))
+                if kind == "pose" and blocked and self.max_level_rad > 0:
+                    T_l, ok = levelled(T_h[None], spec.T_hand_tcp, self.max_level_rad)
+                    if ok[0]:
+                        attempts.append((T_l[0], "level"))
+                if isinstance(result, str):
+                    reasons.append(result)
+                    continue
+                grasp = result
+                # More contacts first, then fingers that press straight into the surface.
+                press = -np.einsum(
+                    "ij,ij->i", grasp.finger_directions_world, grasp.contact_normals_world
+                )
+                key = (len(grasp.contacts_world), float(press.mean()))
+                if best is None or key > best[0]:
+                    best = (key, grasp)
         if best is None:
             # The most telling reason: a collision or support hit before a missing contact.
-            for reason in ("collision", "support", "no contact"):
+            for reason in REASONS:
                 if reason in reasons:
                     self.last_rejection = reason
                     break
             return None
         self.last_rejection = ""
         return best[1]
+
+    def _close_at(
+        self, cloud: SurfaceCloud, spread: Float, T_world_hand: Float, support_z_m: float
+    ) -> tuple[Grasp | str, float, bool]:
+        """One closing at hand pose ``T_world_hand``: the grasp or the reason, the retreat
+        (m) that would lift a finger stopped on the support off it (0: none), and whether
+        the pre-shapes went through the support."""
+        p_hand = transform_points(invert(T_world_hand), cloud.points_world)
+        near = np.flatnonzero(np.linalg.norm(p_hand, axis=1) <= self._reach_m)
+        if len(near) < 2:
+            return "no contact", 0.0, False
+        pts, normals = p_hand[near], cloud.normals_world[near]
+        self._tree: cKDTree | None = None  # built when a candidate gets to its contacts
+        self._T_world_hand = T_world_hand
+        result, back = self._close_once(spread, pts, normals, T_world_hand, support_z_m)
+        return result, back, back < 0 and result == "support"
 
     def _spreads(self) -> list[Float]:
         """Amplitude vectors of the pre-shapes to try (one per spread value)."""
@@ -348,7 +539,7 @@ class EigengraspHand:
         normals: Float,
         T_world_hand: Float,
         support_z_m: float,
-    ) -> Grasp | str:
+    ) -> tuple[Grasp | str, float]:
         spec = self.spec
         ci = spec.close_eigengrasp
         lo, hi = spec.amplitude_range[ci]
@@ -364,7 +555,7 @@ class EigengraspHand:
                 break
             first = first or reason
         else:
-            return first
+            return first, -1.0  # -1: no pre-shape (see _close_at)
         lo = float(a0[ci])
         steps = np.linspace(lo, hi, self.close_steps)
         fingers = spec.fingers
@@ -394,6 +585,26 @@ class EigengraspHand:
         q_final = self._mixed(a0, stop)
         _, nearest_link = self._touching(q_final[None])
         q_press = self._mixed(a0, np.minimum(hi, stop + 0.02 * (hi - lo)))
+        # A finger that stopped touching no cloud point stopped on the support: a retreat
+        # that lifts the fingers' sweep off the plane may let it reach the object.
+        back = 0.0
+        on_support = [touching[f] and nearest_link[0][f] is None for f in range(len(fingers))]
+        if self.max_retreat_m > 0 and any(on_support):
+            moving = [link for link in self.geometry if link in self._moving]
+            poses = self._poses(spec.posture(a))
+            stacked = np.stack([poses[link] for link in moving], axis=1)[None]  # (1, T, M, 4, 4)
+            low = sweep_lowest_z(
+                T_world_hand[None], stacked, [self.support_hulls[x] for x in moving]
+            )
+            back = float(
+                retreat_m(
+                    low,
+                    T_world_hand[None, 2, 2],
+                    support_z_m,
+                    self.contact_band_m,
+                    self.max_retreat_m,
+                )[0]
+            )
         contacts, contact_normals, directions, links, names = [], [], [], [], []
         for f, finger in enumerate(fingers):
             link = nearest_link[0][f]
@@ -409,9 +620,11 @@ class EigengraspHand:
             links.append(link)
             names.append(finger.name)
         if len(contacts) < 2:
-            return "no contact"
-        if self._lowest_z(q_final[None], T_world_hand) < support_z_m:
-            return "support"
+            return "no contact", back
+        if self._below_support(self._poses(q_final[None]), T_world_hand, support_z_m, final=True):
+            return "support", back
+        if imbalance(np.array(directions)) > self.max_imbalance:
+            return "no opposition", back
         a_final = a0.copy()
         a_final[ci] = float(np.mean(stop[touching]))  # fingers stop at different amplitudes
         return Grasp(
@@ -425,14 +638,14 @@ class EigengraspHand:
             contact_fingers=tuple(names),
             pregrasp_amplitudes=a0,
             pregrasp_joint_positions=q0,
-        )
+        ), back
 
     def _blocked(self, q0: Float, pts: Float, T_world_hand: Float, support_z_m: float) -> str:
         """Why the hand cannot start closing at posture ``q0``: ``support`` (below the
         support plane), ``collision`` (a link within the contact band of the cloud, or a
         cloud point inside the palm), or "" if it can."""
         poses0 = self._poses(q0[None])
-        if self._lowest_z_at(poses0, T_world_hand) < support_z_m:
+        if self._below_support(poses0, T_world_hand, support_z_m, final=False):
             return "support"
         # A link that crosses the surface has surface points in the band: one lookup each.
         for link, geom in self.geometry.items():
@@ -460,6 +673,34 @@ class EigengraspHand:
             T = T_world_hand @ poses[link][0]
             z = min(z, float((geom.hull_vertices @ T[2, :3] + T[2, 3]).min()))
         return z
+
+    def _below_support(
+        self, poses: dict[str, Float], T_world_hand: Float, support_z_m: float, final: bool
+    ) -> bool:
+        """Whether the hand at link ``poses`` (1, ...) goes through the support plane.
+
+        With ``fingers_stop_at_support``: at the pre-shape (``final`` False) every link
+        stays ``contact_band_m`` above the plane (the hand approaches in it: a finger that
+        drags along the table stops the approach short of the grasp); in the closed posture
+        the palm and the links the closing does not move may not go below the plane, the
+        moving finger links may go ``support_tolerance_m`` below it (they rest on it, stopped
+        there by the closing, to within a bisection step). Without: no part of the hand may
+        go below the plane."""
+        if not self.fingers_stop_at_support:
+            return self._lowest_z_at(poses, T_world_hand) < support_z_m
+        for link, hull in self.support_hulls.items():
+            T = T_world_hand @ poses[link][0]
+            z = float(hull_lowest_z(T, hull))
+            if z < support_z_m + self._support_allowance(link, final):
+                return True
+        return False
+
+    def _support_allowance(self, link: str, final: bool) -> float:
+        """How far above (+) or below (-) the support plane ``link`` must stay: see
+        :meth:`_below_support`."""
+        if not final:
+            return self.contact_band_m
+        return -2.0 * self.support_tolerance_m if link in self._moving else 0.0
 
     def _mixed(self, a0: Float, close: Float) -> Float:
         """One joint vector with finger f's closing joints at closing amplitude ``close[f]``
@@ -496,11 +737,19 @@ class EigengraspHand:
         touch = np.zeros((b, len(spec.fingers)), dtype=bool)
         nearest: list[list[str | None]] = [[None] * len(spec.fingers) for _ in range(b)]
         for f, finger in enumerate(spec.fingers):
+            if self.fingers_stop_at_support:
+                # The support plane stops a finger as the cloud does (within the band).
+                poses = self._poses(q)
+                for link in finger.links:
+                    if link in self._moving and link in self.geometry:
+                        T = self._T_world_hand @ poses[link]
+                        low = hull_lowest_z(T, self.support_hulls[link])
+                        touch[:, f] |= low < self._support_z + self.contact_band_m
             links = [link for link in finger.links if link in dist]
             if not links:
                 continue
             d = np.stack([dist[link] for link in links], axis=1)  # (B, L)
-            touch[:, f] = np.isfinite(d.min(axis=1))
+            touch[:, f] |= np.isfinite(d.min(axis=1))
             best = d.argmin(axis=1)
             for i in range(b):
                 if np.isfinite(d[i, best[i]]):
