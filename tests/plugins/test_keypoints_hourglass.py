@@ -481,7 +481,7 @@ def test_training_resumes_drops_rows_and_starts_from_a_model_file(tmp_path):
     tr.train([data], tmp_path / "ft", iterations=0, init=model.path, **kw)
     tuned = wfile.load(tmp_path / "ft" / "hourglass.pt")
     assert all(torch.equal(tuned.state_dict[k], v) for k, v in model.state_dict.items())
-    assert tuned.training["init"]["file"] == str(model.path)
+    assert tuned.training["init"]["file"] == model.path.name  # a name, no machine path
     with pytest.raises(InputError, match="--init"):
         tr.train([data], tmp_path / "ft2", iterations=1, init=model.path, **{**kw, "depth": 1})
 

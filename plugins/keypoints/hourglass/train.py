@@ -129,7 +129,8 @@ def load_data(
         "pad_frac": first["settings"]["pad_frac"],
         "sources": [
             {
-                "dir": str(d),
+                # Names only: a model file travels, the machine's paths do not.
+                "dir": Path(d).name,
                 "seed0": m["settings"]["seed0"],
                 "scenes": sum(s["scenes"] for s in m["shards"]),
                 "rows": sum(s["rows"] for s in m["shards"]),
@@ -348,7 +349,7 @@ def train(
             )
         net.load_state_dict(start_from.state_dict)
         init_info = {
-            "file": str(init),
+            "file": Path(init).name,
             "metrics": start_from.training.get("metrics"),
             "train_seconds": (start_from.training.get("metrics") or {}).get("train_seconds"),
         }
