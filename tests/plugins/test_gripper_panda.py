@@ -190,12 +190,19 @@ FLAT = dict(
 )
 
 
-def test_flat_object_pinched_level_with_fingertips_on_the_support():
-    support = 0.01
+def tilted_plate_pinch(support: float, roll_rad: float = 0.0) -> tuple[SurfaceCloud, np.ndarray]:
+    """A 6 mm plate on the support and a pinch of its +y edge sampled from a 45-degree normal
+    (rolled ``roll_rad`` about the closing axis): the fingers reach below the support until
+    retreated and levelled."""
     cloud = plate_cloud(thickness=0.006, support_z=support)
     edge = np.array([0.5, 0.02, support + 0.004])
-    T = seed_frame(edge, np.array([0.0, math.sqrt(0.5), math.sqrt(0.5)]), 0.0)
-    T = T @ make_pose(t=(0.0, -(0.04 - 0.004), 0.0))
+    T = seed_frame(edge, np.array([0.0, math.sqrt(0.5), math.sqrt(0.5)]), roll_rad)
+    return cloud, T @ make_pose(t=(0.0, -(0.04 - 0.004), 0.0))
+
+
+def test_flat_object_pinched_level_with_fingertips_on_the_support():
+    support = 0.01
+    cloud, T = tilted_plate_pinch(support)
     ctx = ScoringContext(cloud, PandaGripper().spec, support, "handover", "plate")
     touching = TableClearance(fingertip_clearance_m=-0.001)
     # The paper's closing follows the tilted normal: the lower finger would dig into the
@@ -211,8 +218,8 @@ def test_flat_object_pinched_level_with_fingertips_on_the_support():
     tip_z = g.T_world_gripper[2, 3] - 0.0088
     assert tip_z == pytest.approx(support, abs=1e-3)
     # A candidate tilted 10 degrees about its closing axis is levelled upright too.
-    T20 = seed_frame(edge, np.array([0.0, math.sqrt(0.5), math.sqrt(0.5)]), math.radians(10))
-    g20 = PandaGripper(**FLAT).close_on(cloud, T20 @ make_pose(t=(0.0, -0.036, 0.0)), support)
+    _, T20 = tilted_plate_pinch(support, math.radians(10))
+    g20 = PandaGripper(**FLAT).close_on(cloud, T20, support)
     assert g20 is not None and g20.T_world_gripper[2, 2] == pytest.approx(-1.0)
     assert touching(g20, ctx)
     # With levelling off, the same candidate stays out.
@@ -300,10 +307,7 @@ def test_pads_are_checked_where_the_hand_ends_up():
     # The flat plate of the levelling test: sampled, the fingers reach below the support and
     # the plate lies against their recessed part; retreated and levelled, it is on the pads.
     support = 0.01
-    cloud = plate_cloud(thickness=0.006, support_z=support)
-    edge = np.array([0.5, 0.02, support + 0.004])
-    T = seed_frame(edge, np.array([0.0, math.sqrt(0.5), math.sqrt(0.5)]), 0.0)
-    T = T @ make_pose(t=(0.0, -(0.04 - 0.004), 0.0))
+    cloud, T = tilted_plate_pinch(support)
     gripper = PandaGripper(**FLAT, pad_length_m=0.0174)
     assert gripper._close(cloud, T, np.ones(len(cloud), bool), pads_only=True) is None
     g = gripper.close_on(cloud, T, support)
