@@ -125,22 +125,54 @@ def check_tasks(pm: pluggy.PluginManager, class_name: str, settings: TrialSettin
             )
 
 
+# A draw whose footprint would lie on the tray's wall is drawn again (initial_object_pose).
+TRAY_WALL_CLEARANCE_M = 0.005
+MAX_PLACEMENT_DRAWS = 200
+
+
 def initial_object_pose(
     obj: ObjectModel, settings: TrialSettings, rng: np.random.Generator
 ) -> np.ndarray:
-    """Seeded pose on the tray: random yaw and xy jitter, lowest vertex 2 mm above the floor."""
-    o = settings.object
-    yaw = math.radians(rng.uniform(*o.yaw_range_deg))
-    R = rot_z(yaw)
-    V = obj.vertices_obj @ R.T
-    jitter = rng.uniform(-o.xy_jitter_m, o.xy_jitter_m, size=2)
-    cx, cy = settings.layout.tray_center_xy_m
+    """Seeded pose in the tray: random yaw and xy jitter, lowest vertex 2 mm above the floor,
+    the footprint inside the tray's walls.
+
+    A person sets an object down inside the tray, not across its rim: a yaw and jitter whose
+    footprint comes within :data:`TRAY_WALL_CLEARANCE_M` of a wall's inner face are drawn
+    again (the first draw that fits is kept, so an object that fits at once gets the pose it
+    always got). Before this check a 290 x 340 mm dustpan turned near 45 degrees rested
+    propped on a wall and jammed between two of them, held there by 20-30 N of wall contact
+    when the hand lifted it (docs/objects.md, "Hard shapes").
+
+    Raises:
+        ConfigError: no draw fits (the object is too large for ``layout.tray_size_m``).
+    """
+    o, layout = settings.object, settings.layout
+    cx, cy = layout.tray_center_xy_m
+    inner = np.asarray(layout.tray_size_m) - 2.0 * layout.tray_wall_thickness_m
+    room = 0.5 * inner - TRAY_WALL_CLEARANCE_M  # half the floor the footprint may cover
+    for _ in range(MAX_PLACEMENT_DRAWS):
+        R = rot_z(math.radians(rng.uniform(*o.yaw_range_deg)))
+        V = obj.vertices_obj @ R.T
+        jitter = rng.uniform(-o.xy_jitter_m, o.xy_jitter_m, size=2)
+        lo, hi = V[:, :2].min(axis=0), V[:, :2].max(axis=0)
+        if np.all(0.5 * (hi - lo) + np.abs(jitter) <= room):
+            break
+    else:
+        size = (obj.vertices_obj.max(axis=0) - obj.vertices_obj.min(axis=0))[:2]
+        raise ConfigError(
+            f"object {obj.class_name!r} ({obj.instance}, {size[0]:.3f} x {size[1]:.3f} m) does "
+            f"not fit inside the tray (layout.tray_size_m {tuple(layout.tray_size_m)} less "
+            f"{layout.tray_wall_thickness_m} m walls and {TRAY_WALL_CLEARANCE_M} m clearance) "
+            f"in {MAX_PLACEMENT_DRAWS} draws of object.yaw_range_deg and object.xy_jitter_m: "
+            "expected a larger layout.tray_size_m, a smaller object.scale_range or a narrower "
+            "object.yaw_range_deg"
+        )
     # Centre the object's footprint, not its frame origin, on the tray.
-    centre = 0.5 * (V[:, :2].min(axis=0) + V[:, :2].max(axis=0))
+    centre = 0.5 * (lo + hi)
     t = (
         cx + jitter[0] - centre[0],
         cy + jitter[1] - centre[1],
-        settings.layout.support_z_m - float(V[:, 2].min()) + 0.002,
+        layout.support_z_m - float(V[:, 2].min()) + 0.002,
     )
     return make_pose(R, t)
 

@@ -220,7 +220,8 @@ def pose_on_tray(
     obj: ObjectModel, layout: SceneLayout, rng: np.random.Generator, xy_jitter_m: float
 ) -> np.ndarray:
     """Random yaw and xy offset, footprint centred, lowest vertex 2 mm above the tray floor
-    (the recipe of :func:`taskgrasp_core.pipeline.initial_object_pose`)."""
+    (the recipe of :func:`taskgrasp_core.pipeline.initial_object_pose` without its wall
+    check: training scenes may lean an object on the tray's wall, which only adds variety)."""
     R = rot_z(math.radians(rng.uniform(-180.0, 180.0)))
     V = obj.vertices_obj @ R.T
     jit = rng.uniform(-xy_jitter_m, xy_jitter_m, 2)
