@@ -12,3 +12,8 @@ preshape_values: [0.0, 0.3, 0.5]
 point_spacing_m: 0.005
 seed_approach: palm
 palm_rotations_deg: [0.0, 60.0, 120.0]
+# Friction cones at the contacts (issue 10): a closing whose cones about the contacts' inward
+# normals cannot balance is "no opposition" (fingertips resting on a top face). 0.5: the
+# objects' default piece friction (docs/objects.md, 0.40-0.55 by material) x the simulators'
+# finger_friction 1.0.
+friction_mu: 0.5

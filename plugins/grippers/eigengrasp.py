@@ -15,7 +15,8 @@ tried again levelled (approaching straight down, as the Panda levels over a flat
 candidate is rejected when any link starts inside the
 cloud (``collision``), the pre-shape comes within ``contact_band_m`` of the support plane or
 the closed palm goes below it (``support``), the fingers' pressing directions do not oppose
-each other (``no opposition``: they push the object into the table or along it),
+each other or the contacts' friction cones about their surface normals cannot balance (``no
+opposition``: they push the object into the table or along it),
 or fewer than two fingers touch the object with a contact link (``no contact``).
 
 Everything is in the hand (root link) frame; each closing is computed for all steps of the
@@ -103,6 +104,10 @@ def grid_lookup(padded: NDArray[np.bool_], origin: Float, voxel_m: float, points
     return padded.reshape(-1)[flat]
 
 
+# Edges of the pyramid that stands for a contact's friction cone (:func:`cone_edges`).
+FRICTION_CONE_EDGES = 8
+# Friction cones whose hull comes this near the origin balance (the least squares' round-off).
+CONE_TOLERANCE = 1e-9
 # Rejection reasons, the most telling first: a candidate rejected for several (at several
 # spreads) is counted under the first of them.
 REASONS = ("collision", "support", "no opposition", "no contact")
@@ -144,6 +149,51 @@ def imbalance(directions: Float) -> float:
         if np.all(w >= -1e-12) and w.sum() <= 1.0 + 1e-12:
             best = min(best, float(np.linalg.norm(sub[0] + E @ w)))
     return best
+
+
+def cone_edges(normals: Float, mu: float, n_edges: int = FRICTION_CONE_EDGES) -> Float:
+    """Unit edges (k * n_edges, 3) of the friction cones at contacts with outward surface
+    ``normals`` (k, 3): each cone is around the inward normal, the force a contact can press
+    the object with, of half-angle ``atan(mu)``, as the pyramid of ``n_edges`` edges inscribed
+    in it (slightly narrower than the cone, so a closing it balances the cone balances too)."""
+    n = np.asarray(normals, dtype=np.float64)
+    u = -n / np.linalg.norm(n, axis=1, keepdims=True)
+    # Tangents: any unit vector across u, from the world axis least aligned with it.
+    axis = np.eye(3)[np.argmin(np.abs(u), axis=1)]
+    t1 = np.cross(u, axis)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(u, t1)
+    phi = 2.0 * np.pi * np.arange(n_edges) / n_edges
+    e = u[:, None] + mu * (
+        np.cos(phi)[None, :, None] * t1[:, None] + np.sin(phi)[None, :, None] * t2[:, None]
+    )
+    e /= np.linalg.norm(e, axis=2, keepdims=True)
+    return e.reshape(-1, 3)
+
+
+def cone_imbalance(normals: Float, mu: float, n_edges: int = FRICTION_CONE_EDGES) -> float:
+    """How far the contacts' friction cones (:func:`cone_edges`) are from balancing: the
+    distance from the origin to the convex hull of their unit edges. 0: some forces, each
+    inside its contact's cone, sum to zero, so the contacts squeeze the object between them
+    with nothing else to push against; > 0: every combination of them pushes the object one
+    way (fingertips on a top face push it into the table, which the lift takes away).
+
+    The nearest point of the hull is ``E.T w`` with ``w >= 0``, ``sum w = 1``; it is found as
+    the non-negative least squares ``min |E.T w|^2 + (sum w - 1)^2`` scaled to ``sum w = 1``:
+    writing ``w = s v`` with ``sum v = 1``, the best ``s`` leaves ``|E.T v|^2 / (1 +
+    |E.T v|^2)``, which grows with ``|E.T v|``, so the same ``v`` minimises both.
+    """
+    from scipy.optimize import nnls
+
+    edges = cone_edges(normals, mu, n_edges)
+    if len(edges) == 0:
+        return np.inf
+    A = np.vstack([edges.T, np.ones((1, len(edges)))])
+    w, _ = nnls(A, np.array([0.0, 0.0, 0.0, 1.0]))
+    s = float(w.sum())
+    if s <= 0.0:
+        return 1.0
+    return float(np.linalg.norm(edges.T @ (w / s)))
 
 
 def hull_lowest_z(T_world_link: Float, hull_vertices: Float) -> Float:
@@ -260,6 +310,14 @@ class EigengraspHand:
             to balancing (:func:`imbalance`) is rejected (``no opposition``): its fingers push
             the object one way, into the table (fingertips on its top) or along it (fingers on
             one side). 0.5 is about a 30 degree friction cone; 1.0 keeps every closing.
+        friction_mu: friction coefficient of the contacts' friction cones: a closing whose
+            contacts' cones around their inward surface normals cannot balance
+            (:func:`cone_imbalance` above ``CONE_TOLERANCE``) is rejected too (``no
+            opposition``): fingertips resting on a top face press the object into the table
+            and hold nothing once the lift takes the table away. 0.5: the objects' default
+            piece friction (``docs/objects.md``; 0.40-0.55 by material) times the
+            simulators' ``finger_friction`` 1.0. None: no cone test (before issue 10's
+            friction cones).
         max_level_deg: a candidate whose pre-shapes go through the support and whose approach
             is at most this far from straight down is tried again levelled: approaching
             straight down, the TCP where it was (an open BarrettHand reaches 14 cm sideways,
@@ -290,6 +348,7 @@ class EigengraspHand:
         max_retreat_m: Annotated[float, Range(0.0, 0.1)] = 0.08,
         max_imbalance: Annotated[float, Range(0.0, 1.0)] = 0.5,
         max_level_deg: Annotated[float, Range(0.0, 90.0)] = 45.0,
+        friction_mu: Annotated[float, Range(0.0, 2.0)] | None = 0.5,
     ) -> None:
         path = Path(description)
         if not path.suffix:
@@ -323,6 +382,7 @@ class EigengraspHand:
         self.max_retreat_m = float(max_retreat_m) if self.fingers_stop_at_support else 0.0
         self.max_imbalance = float(max_imbalance)
         self.max_level_rad = float(np.radians(max_level_deg))
+        self.friction_mu = None if friction_mu is None else float(friction_mu)
         if not self.preshape_values or not all(0 <= v < 1 for v in self.preshape_values):
             raise ConfigError(
                 f"gripper.preshape_values: expected fractions in [0, 1), got {preshape_values}"
@@ -340,6 +400,17 @@ class EigengraspHand:
         self._moving = self._moving_links()
         self._reach_m = self._reach()
         self.seed_point_tcp = self._seed_point()
+
+    def opposes(self, directions_world: Float, normals_world: Float) -> bool:
+        """Whether contacts with pressing directions and outward surface normals (k, 3)
+        oppose each other: the directions come within ``max_imbalance`` of balancing
+        (:func:`imbalance`) and their friction cones balance (:func:`cone_imbalance`). The
+        one test of both closings."""
+        if imbalance(directions_world) > self.max_imbalance:
+            return False
+        if self.friction_mu is None:
+            return True
+        return cone_imbalance(normals_world, self.friction_mu) <= CONE_TOLERANCE
 
     # -- set-up ------------------------------------------------------------------------------
 
@@ -623,7 +694,7 @@ class EigengraspHand:
             return "no contact", back
         if self._below_support(self._poses(q_final[None]), T_world_hand, support_z_m, final=True):
             return "support", back
-        if imbalance(np.array(directions)) > self.max_imbalance:
+        if not self.opposes(np.array(directions), np.array(contact_normals)):
             return "no opposition", back
         a_final = a0.copy()
         a_final[ci] = float(np.mean(stop[touching]))  # fingers stop at different amplitudes

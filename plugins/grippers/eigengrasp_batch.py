@@ -35,7 +35,6 @@ from taskgrasp_plugins.grippers.eigengrasp import (
     REASONS,
     grid_lookup,
     hull_lowest_z,
-    imbalance,
     levelled,
     retreat_m,
     retreated,
@@ -425,7 +424,9 @@ class BatchClosing:
                 results[k] = "no contact"
             elif b.low[j]:
                 results[k] = "support"
-            elif imbalance(np.array([c[2] for c in contacts])) > self.hand.max_imbalance:
+            elif not self.hand.opposes(
+                np.array([c[2] for c in contacts]), np.array([c[1] for c in contacts])
+            ):
                 results[k] = "no opposition"
             else:
                 d = np.array([c[2] for c in contacts])

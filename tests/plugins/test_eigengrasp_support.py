@@ -18,7 +18,10 @@ from taskgrasp_core.geometry import invert, make_pose, rotation_about
 from taskgrasp_core.hands import link_poses
 from taskgrasp_core.types import Grasp, ScoredGrasp
 from taskgrasp_plugins.grippers.eigengrasp import (
+    CONE_TOLERANCE,
     EigengraspHand,
+    cone_edges,
+    cone_imbalance,
     hull_lowest_z,
     imbalance,
     retreat_m,
@@ -72,7 +75,9 @@ def test_fingertips_on_the_support_are_accepted_for_the_barrett_hand(barrett, ba
     poses = _top_poses(cloud)
     grasps, reasons = barrett.close_many(cloud, poses, 0.0)
     found = [g for g in grasps if g is not None]
-    assert len(found) >= 3, reasons
+    # Two: the other closings rest on the bar's top edges (normals 45 deg up), whose friction
+    # cones cannot balance ("no opposition").
+    assert len(found) >= 2, reasons
     band = barrett.contact_band_m
     lows = [_lowest(barrett, g) for g in found]
     for g, (fingers, rest) in zip(found, lows, strict=True):
@@ -174,7 +179,7 @@ def test_imbalance_of_pressing_directions_by_hand():
 def test_closings_whose_fingers_do_not_oppose_are_rejected(barrett):
     cloud = _box_cloud(BAR, spacing_m=0.003)
     poses = _top_poses(cloud)
-    loose = EigengraspHand(description="barrett", max_imbalance=1.0)
+    loose = EigengraspHand(description="barrett", max_imbalance=1.0, friction_mu=None)
     grasps, _ = barrett.close_many(cloud, poses, 0.0)
     kept, reasons = loose.close_many(cloud, poses, 0.0)
     for g in grasps:
@@ -185,6 +190,89 @@ def test_closings_whose_fingers_do_not_oppose_are_rejected(barrett):
     # exactly those candidates are rejected as "no opposition" or find an opposing closing.
     assert pushed
     assert sum(g is not None for g in grasps) <= sum(g is not None for g in kept)
+
+
+def test_friction_cone_imbalance_by_hand():
+    x, y, z = np.eye(3)
+    mu = 0.5
+    # Each edge is atan(mu) off the inward normal.
+    e = cone_edges(np.array([z, y]), mu)
+    assert e.shape == (16, 3)
+    assert np.linalg.norm(e, axis=1) == pytest.approx(np.ones(16))
+    assert e[:8] @ -z == pytest.approx(np.full(8, 1 / math.sqrt(1 + mu**2)))
+    assert e[8:] @ -y == pytest.approx(np.full(8, 1 / math.sqrt(1 + mu**2)))
+    # A pinch on opposite faces balances, even without friction; so do three fingers 120
+    # degrees apart round a cylinder.
+    assert cone_imbalance(np.array([y, -y]), 0.0) == pytest.approx(0.0, abs=CONE_TOLERANCE)
+    ring = np.array([rotation_about(z, 2 * math.pi * i / 3) @ y for i in range(3)])
+    assert cone_imbalance(ring, 0.0) == pytest.approx(0.0, abs=CONE_TOLERANCE)
+    # Fingertips resting on a top face: every force points down; the hull's nearest point is
+    # the centre of the pyramid's base, cos(atan mu) below the origin.
+    assert cone_imbalance(np.array([z, z, z]), mu) == pytest.approx(1 / math.sqrt(1 + mu**2))
+    # A top contact and a side contact: the two nearest edges meet halfway, 0.316 from it.
+    assert cone_imbalance(np.array([y, z]), mu) == pytest.approx(
+        math.sqrt(2) / 2 * (1 - mu) / math.sqrt(1 + mu**2)
+    )
+    # Two contacts on the slopes of a ridge, beta above horizontal: the cones balance when
+    # beta is inside the pyramid's half-angle (atan(mu cos(pi/8)) = 24.8 deg) and not above it.
+    for beta, holds in ((20.0, True), (30.0, False), (60.0, False)):
+        b = math.radians(beta)
+        slopes = np.array([[math.cos(b), 0.0, math.sin(b)], [-math.cos(b), 0.0, math.sin(b)]])
+        assert (cone_imbalance(slopes, mu) <= CONE_TOLERANCE) is holds, beta
+    # A wider cone lets the steeper ridge balance.
+    b = math.radians(30.0)
+    slopes = np.array([[math.cos(b), 0.0, math.sin(b)], [-math.cos(b), 0.0, math.sin(b)]])
+    assert cone_imbalance(slopes, 1.0) <= CONE_TOLERANCE
+
+
+PLATE = (0.15, 0.15, 0.01)  # half extents: a 30 x 30 x 2 cm plate, wider than the open hand
+
+
+def test_fingertips_resting_on_a_top_face_are_no_grasp(barrett):
+    cloud = _box_cloud(PLATE, spacing_m=0.004)
+    # Seeds near the plate's centre: its sides are out of the open hand's reach.
+    top = np.flatnonzero(
+        (cloud.normals_world[:, 2] > 0.99) & (np.abs(cloud.points_world[:, :2]).max(axis=1) < 0.03)
+    )
+    poses = np.array(
+        [
+            palm_frame(cloud.points_world[i], cloud.normals_world[i], math.radians(a))
+            @ make_pose(t=(0.0, 0.0, -0.004))
+            for i in top[:: max(1, len(top) // 10)]
+            for a in (0.0, 60.0, 90.0)
+        ]
+    )
+    # Without the cone test, the fingers' pressing directions pass (they squeeze toward the
+    # palm's axis) and fingertips resting on the plate's top are grasps.
+    no_cones = EigengraspHand(description="barrett", friction_mu=None)
+    before, _ = no_cones.close_many(cloud, poses, 0.0)
+    on_top = [g for g in before if g is not None and np.all(g.contact_normals_world[:, 2] > 0.9)]
+    assert len(on_top) >= 2
+    grasps, reasons = barrett.close_many(cloud, poses, 0.0)
+    for g in grasps:
+        assert g is None or cone_imbalance(g.contact_normals_world, 0.5) <= CONE_TOLERANCE
+    for g_before, r in zip(before, reasons, strict=True):
+        if g_before is not None and np.all(g_before.contact_normals_world[:, 2] > 0.9):
+            assert r == "no opposition"
+        if g_before is not None and cone_imbalance(g_before.contact_normals_world, 0.5) > 0.1:
+            assert r == "no opposition"
+    assert "no opposition" in _check_agree(barrett, cloud, poses[:6], support_z_m=0.0)
+
+
+def test_a_side_pinch_is_accepted_by_the_cone_test(barrett):
+    # A 6 x 6 x 2 cm box from above: the fingertips reach its sides (normals horizontal,
+    # opposite), the pinch balances.
+    cloud = _box_cloud((0.03, 0.03, 0.01), spacing_m=0.003)
+    poses = _top_poses(cloud)
+    grasps, _ = barrett.close_many(cloud, poses, 0.0)
+    found = [i for i, g in enumerate(grasps) if g is not None]
+    assert len(found) >= 3
+    for i in found:
+        g = grasps[i]
+        assert g is not None
+        assert np.abs(g.contact_normals_world[:, 2]).max() < 0.5  # on the sides
+        assert cone_imbalance(g.contact_normals_world, 0.5) <= CONE_TOLERANCE
+    assert "" in _check_agree(barrett, cloud, poses[found[:3]], support_z_m=0.0)
 
 
 def test_a_tilted_candidate_whose_open_hand_goes_through_the_table_is_levelled(barrett):
