@@ -157,18 +157,26 @@ def cone_edges(normals: Float, mu: float, n_edges: int = FRICTION_CONE_EDGES) ->
     the object with, of half-angle ``atan(mu)``, as the pyramid of ``n_edges`` edges inscribed
     in it (slightly narrower than the cone, so a closing it balances the cone balances too)."""
     n = np.asarray(normals, dtype=np.float64)
-    u = -n / np.linalg.norm(n, axis=1, keepdims=True)
-    # Tangents: any unit vector across u, from the world axis least aligned with it.
-    axis = np.eye(3)[np.argmin(np.abs(u), axis=1)]
-    t1 = np.cross(u, axis)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    u = -n / np.sqrt(np.einsum("ij,ij->i", n, n))[:, None]
+    # Tangents: u x e_i for the world axis e_i least aligned with u, then u x t1.
+    i = np.argmin(np.abs(u), axis=1)
+    zero = np.zeros(len(u))
+    across = np.stack(  # u x e_0, u x e_1, u x e_2: (k, 3 axes, 3)
+        [
+            np.stack([zero, u[:, 2], -u[:, 1]], axis=1),
+            np.stack([-u[:, 2], zero, u[:, 0]], axis=1),
+            np.stack([u[:, 1], -u[:, 0], zero], axis=1),
+        ],
+        axis=1,
+    )
+    t1 = across[np.arange(len(u)), i]
+    t1 /= np.sqrt(np.einsum("ij,ij->i", t1, t1))[:, None]
     t2 = np.cross(u, t1)
     phi = 2.0 * np.pi * np.arange(n_edges) / n_edges
-    e = u[:, None] + mu * (
-        np.cos(phi)[None, :, None] * t1[:, None] + np.sin(phi)[None, :, None] * t2[:, None]
-    )
-    e /= np.linalg.norm(e, axis=2, keepdims=True)
-    return e.reshape(-1, 3)
+    # u, t1, t2 are orthonormal: every edge u + mu (cos t1 + sin t2) is sqrt(1 + mu^2) long.
+    coef = np.stack([np.ones(n_edges), mu * np.cos(phi), mu * np.sin(phi)]) / np.sqrt(1 + mu * mu)
+    basis = np.stack([u, t1, t2], axis=1)  # (k, 3, 3)
+    return (coef.T @ basis).reshape(-1, 3)
 
 
 def cone_imbalance(normals: Float, mu: float, n_edges: int = FRICTION_CONE_EDGES) -> float:
@@ -194,6 +202,22 @@ def cone_imbalance(normals: Float, mu: float, n_edges: int = FRICTION_CONE_EDGES
     if s <= 0.0:
         return 1.0
     return float(np.linalg.norm(edges.T @ (w / s)))
+
+
+def cones_balance(normals: Float, mu: float, n_edges: int = FRICTION_CONE_EDGES) -> bool:
+    """Whether the friction cones balance: :func:`cone_imbalance` at most
+    :data:`CONE_TOLERANCE`. Most closings that do not are told apart without the least
+    squares: when every edge has a positive component along the mean inward normal ``m``
+    (beyond the tolerance), the plane across ``m`` separates the hull from the origin, which
+    is then at least that far away (fingertips on a top face: every edge points down)."""
+    edges = cone_edges(normals, mu, n_edges)
+    if len(edges) == 0:
+        return False
+    m = -np.asarray(normals, dtype=np.float64).sum(axis=0)
+    m_norm = float(np.sqrt(m @ m))
+    if m_norm > 0.0 and float((edges @ m).min()) > CONE_TOLERANCE * m_norm:
+        return False
+    return cone_imbalance(normals, mu, n_edges) <= CONE_TOLERANCE
 
 
 def hull_lowest_z(T_world_link: Float, hull_vertices: Float) -> Float:
@@ -410,7 +434,7 @@ class EigengraspHand:
             return False
         if self.friction_mu is None:
             return True
-        return cone_imbalance(normals_world, self.friction_mu) <= CONE_TOLERANCE
+        return cones_balance(normals_world, self.friction_mu)
 
     # -- set-up ------------------------------------------------------------------------------
 

@@ -22,6 +22,7 @@ from taskgrasp_plugins.grippers.eigengrasp import (
     EigengraspHand,
     cone_edges,
     cone_imbalance,
+    cones_balance,
     hull_lowest_z,
     imbalance,
     retreat_m,
@@ -223,6 +224,24 @@ def test_friction_cone_imbalance_by_hand():
     b = math.radians(30.0)
     slopes = np.array([[math.cos(b), 0.0, math.sin(b)], [-math.cos(b), 0.0, math.sin(b)]])
     assert cone_imbalance(slopes, 1.0) <= CONE_TOLERANCE
+
+
+def test_cones_balance_agrees_with_the_least_squares():
+    # The separating-plane shortcut gives the least squares' answer: on random contacts and
+    # on axis-aligned ones (a voxel cloud's normals), two and three of them, three mu.
+    rng = np.random.default_rng(7)
+    seen = set()
+    for i in range(600):
+        n = rng.normal(size=(2 + i % 2, 3))
+        if i % 3 == 0:
+            n = np.round(n)
+        if np.any(np.linalg.norm(n, axis=1) == 0):
+            continue
+        mu = (0.3, 0.5, 1.0)[i % 3]
+        holds = cone_imbalance(n, mu) <= CONE_TOLERANCE
+        assert cones_balance(n, mu) is holds
+        seen.add(holds)
+    assert seen == {True, False}
 
 
 PLATE = (0.15, 0.15, 0.01)  # half extents: a 30 x 30 x 2 cm plate, wider than the open hand
