@@ -1,7 +1,7 @@
 """Planning time per hand: from a fused cloud to the refined best grasp (issue 10, item 6).
 
 Run: ``.venv/bin/python benchmarks/bench_hand_planning.py [--n 20] [--sim mujoco]
-[--clouds FILE] [--reference] [--save FILE] [--compare FILE]``.
+[--clouds FILE] [--reference] [--variant OVERRIDE ...] [--save FILE] [--compare FILE]``.
 
 ``--n`` scenes of the object library (the six classes in turn, instance seeds 0, 1, ...) are
 observed as in a trial (four views, the default fusion) once; then each hand plans on the same
@@ -16,10 +16,13 @@ CPU time of the process, their ratio to the Panda's (same run, same clouds), can
 grasps found and rejections by reason; and per scene the best score. ``--reference`` also
 plans with the eigengrasp hands' one-pose-at-a-time closing (``close_on``, the reference that
 the batched ``close_many`` must equal) and says on how many scenes the best grasps agree.
-``--clouds FILE`` keeps the observed clouds in an ``.npz`` (read if it exists, written if not),
-``--save FILE`` writes the per-scene results as JSON and ``--compare FILE`` prints them next to
-an earlier run's (a different commit, say). Targets on the 2-core CPU: <= 0.3 s for the Panda,
-<= 1 s for the multi-finger hand; on a shared machine report the load (printed) and the ratio.
+``--variant gripper.friction_mu=null`` (repeatable) also plans with the BarrettHand's config
+changed by that override, in the same run (the cost or gain of one setting, under the same
+load); its run is named ``barrett[OVERRIDE]``. ``--clouds FILE`` keeps the observed clouds in
+an ``.npz`` (read if it exists, written if not), ``--save FILE`` writes the per-scene results
+as JSON and ``--compare FILE`` prints them next to an earlier run's (a different commit,
+say). Targets on the 2-core CPU: <= 0.3 s for the Panda, <= 1 s for the multi-finger hand; on
+a shared machine report the load (printed) and the ratio.
 """
 
 from __future__ import annotations
@@ -101,10 +104,13 @@ def load_or_observe(path: str | None, n: int, sim: str) -> list[Scene]:
     return scenes
 
 
-def planner_for(hand: str):
-    """A baseline trial's planner for ``hand``, from the configs in ``conf/``."""
+def planner_for(hand: str, overrides: tuple[str, ...] = ()):
+    """A baseline trial's planner for ``hand``, from the configs in ``conf/`` (with
+    ``overrides``, Hydra's ``key=value``)."""
     pm, infos = discover()
-    settings = compose_settings(["constraints=baseline", f"+gripper={hand}", "+sim=mujoco"])
+    settings = compose_settings(
+        ["constraints=baseline", f"+gripper={hand}", "+sim=mujoco", *overrides]
+    )
     return build_planner(settings, build_registry(pm, infos))
 
 
@@ -154,12 +160,20 @@ def main() -> None:
     ap.add_argument("--sim", default="mujoco")
     ap.add_argument("--clouds", default=None, help="an .npz to read the clouds from or keep")
     ap.add_argument("--reference", action="store_true", help="also close one pose at a time")
+    ap.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        help="also plan with the BarrettHand's config changed by this override (repeatable)",
+    )
     ap.add_argument("--save", default=None, help="write the per-scene results (JSON)")
     ap.add_argument("--compare", default=None, help="an earlier --save file to print beside")
     args = ap.parse_args()
     scenes = load_or_observe(args.clouds, args.n, args.sim)
     planners = {h: planner_for(h) for h in HANDS}
     runs = dict(planners)
+    for override in args.variant:
+        runs[f"barrett[{override}]"] = planner_for("barrett", (override,))
     if args.reference:
         for h, p in planners.items():
             if hasattr(p.gripper, "close_many"):
