@@ -207,10 +207,10 @@ class MujocoHandServos:
     """A described hand in one compiled model: postures commanded to its servos, force
     limits, contacts per finger.
 
-    Closing drives each finger from the grasp's pre-shape to the posture the planner stopped
-    it at, all of them arriving together, then on along the closing eigengrasp to the end of
-    its range (:func:`closing_posture`; the other eigengrasps held), so each servo saturates
-    at its force limit on the object.
+    Closing drives each finger along the closing eigengrasp from the grasp's pre-shape to
+    :data:`SQUEEZE_AMPLITUDE` past the posture the planner stopped it at (at most the end of
+    the range; :func:`closed_target`; the other eigengrasps held), so each servo saturates at
+    its force limit on the object and the fingers reach it together.
     """
 
     def __init__(self, model: Any, hand: GripperSpec) -> None:
@@ -228,7 +228,7 @@ class MujocoHandServos:
                 ids |= set(np.flatnonzero(model.geom_bodyid == model.body(link).id).tolist())
             self.geoms.append(ids)
         self._pre = hand.posture(hand.open_amplitudes())
-        self._stop = self._closed = self._pre
+        self._closed = self._pre
 
     def open_fully(self, data: Any) -> None:
         """Teleport the hand to its open pre-shape and command it (before settling)."""
@@ -250,12 +250,12 @@ class MujocoHandServos:
         if pre_a is None:
             pre_a = hand.open_amplitudes()
         self._pre = hand.posture(pre_a)
-        self._stop, self._closed = closing_path(hand, grasp)
+        self._closed = closed_target(hand, grasp)
         data.ctrl[self.act] = self._pre[self.actuated]
 
     def command_closing(self, data: Any, s: float) -> None:
         """Command the posture a fraction ``s`` (0..1) of the way from pre-shape to closed."""
-        q = closing_posture(self._pre, self._stop, self._closed, s)
+        q = self._pre + min(max(s, 0.0), 1.0) * (self._closed - self._pre)
         data.ctrl[self.act] = q[self.actuated]
 
     def contacts(
@@ -265,20 +265,20 @@ class MujocoHandServos:
         return _finger_object_contacts(data, self.geoms, obj_geoms, T_world_obj)
 
 
-# The fraction of the closing ramp in which every finger reaches the posture the planner
-# stopped it at; in the rest it goes on to the end of the range. Issue 10: driven straight to
-# the end of the range, the fingers met the object at different times and the first pushed a
-# hammer's handle away before the others arrived (all three then closed over it); driven only
-# a little past their stops (0.15 rad), they met it together but a brush or a dustpan that
-# settled in the grip slipped, the servos no longer saturated and the fingers no longer
-# wrapped (traced and measured in docs/hands.md).
-ARRIVE_FRACTION = 0.7
+# How far past each finger's planned stop (closing amplitude, rad) the closing drives it:
+# enough for the servo to saturate on the object (its limit is reached at 0.046 rad of error)
+# and to cover a few millimetres between the fused cloud and the object; not so far that a
+# finger that pushed the object away sweeps on over it (issue 10: with every finger driven to
+# the end of the range, the first to arrive pushed the hammer's handle away and all three
+# closed over it). Each finger so travels its own way to its stop in the same ramp: the
+# fingers meet the object together. inf: to the end of the range.
+SQUEEZE_AMPLITUDE = 0.15
 
 
-def closing_path(hand: GripperSpec, grasp: Grasp) -> tuple[Float, Float]:
-    """The two postures the closing passes: each finger at its planned stop
-    (``grasp.joint_positions``; the pre-shape's other eigengrasps) and the end of the closing
-    eigengrasp from the grasp's pre-shape (``(D,)`` each)."""
+def closed_target(hand: GripperSpec, grasp: Grasp) -> Float:
+    """The posture the closing drives toward: the end of the closing eigengrasp from the
+    grasp's pre-shape, each finger's closing joints held at most :data:`SQUEEZE_AMPLITUDE`
+    past the posture the planner stopped it at (``grasp.joint_positions``)."""
     pre_a = grasp.pregrasp_amplitudes
     if pre_a is None:
         pre_a = hand.open_amplitudes()
@@ -286,18 +286,14 @@ def closing_path(hand: GripperSpec, grasp: Grasp) -> tuple[Float, Float]:
     closed_a = np.array(pre_a, dtype=np.float64)
     closed_a[ci] = hand.amplitude_range[ci, 1]
     full = hand.posture(closed_a)
-    if grasp.joint_positions is None:
-        return full, full
-    return np.asarray(grasp.joint_positions, dtype=np.float64), full
-
-
-def closing_posture(pre: Float, stop: Float, full: Float, s: float) -> Float:
-    """The posture a fraction ``s`` (0..1) of the way along the closing: from ``pre`` to the
-    planned ``stop`` by :data:`ARRIVE_FRACTION`, then on to ``full``."""
-    s = min(max(s, 0.0), 1.0)
-    if s <= ARRIVE_FRACTION:
-        return pre + (s / ARRIVE_FRACTION) * (stop - pre)
-    return stop + ((s - ARRIVE_FRACTION) / (1.0 - ARRIVE_FRACTION)) * (full - stop)
+    if not np.isfinite(SQUEEZE_AMPLITUDE) or grasp.joint_positions is None:
+        return full
+    # Joint motion per unit of closing amplitude (0 for the joints the closing does not move).
+    step_a = np.array(pre_a, dtype=np.float64)
+    step_a[ci] += 1.0
+    dq = hand.posture(step_a) - hand.posture(np.asarray(pre_a, dtype=np.float64))
+    q = np.asarray(grasp.joint_positions, dtype=np.float64) + SQUEEZE_AMPLITUDE * dq
+    return np.where(dq > 0, np.minimum(q, full), np.where(dq < 0, np.maximum(q, full), full))
 
 
 def _finger_object_contacts(

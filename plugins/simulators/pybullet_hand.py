@@ -30,12 +30,7 @@ from numpy.typing import NDArray
 from taskgrasp_core.types import Grasp, GripperSpec
 from taskgrasp_plugins.simulators.common import FINGER_JOINTS, FINGER_MAX_M
 from taskgrasp_plugins.simulators.execution import approach_opening_m
-from taskgrasp_plugins.simulators.mujoco_hand import (
-    FINGER_BODIES,
-    closing_path,
-    closing_posture,
-    is_parallel_jaw,
-)
+from taskgrasp_plugins.simulators.mujoco_hand import FINGER_BODIES, closed_target, is_parallel_jaw
 from taskgrasp_plugins.simulators.pybullet_scene import PybulletClient
 
 Float = NDArray[np.float64]
@@ -191,9 +186,9 @@ class PybulletHandServos(_HandDriver):
     The description's ``kp``/``kv`` are MuJoCo servo gains (N m/rad, N m s/rad); PyBullet's
     POSITION_CONTROL is a velocity constraint with its own per-step gains, so here only the
     force limits (and the URDF's joint speed limits) carry over. Closing drives each finger
-    from the pre-shape to its planned stop, all arriving together, then on to the end of the
-    range (``mujoco_hand.closing_posture``, as MuJoCo's servos), the other eigengrasps held,
-    so each motor saturates at its force limit on the object.
+    from the pre-shape to a little past its planned stop (``mujoco_hand.closed_target``, as
+    MuJoCo's servos), the other eigengrasps held, so each motor saturates at its force limit
+    on the object.
     """
 
     close_ramp_fraction = SERVO_CLOSE_RAMP
@@ -225,7 +220,7 @@ class PybulletHandServos(_HandDriver):
         self.max_speed = np.array([v if v > 0 else 10.0 for v in speeds])
         self._scale = 1.0
         self._pre = hand.posture(hand.open_amplitudes())
-        self._stop = self._closed = self._pre
+        self._closed = self._pre
 
     def preshape_q(self, grasp: Grasp, gripper: GripperSpec) -> Float:
         """The posture of the grasp's pre-shape amplitudes (the open hand without them)."""
@@ -236,7 +231,7 @@ class PybulletHandServos(_HandDriver):
         """Teleport the hand to its open pre-shape and command it (before settling)."""
         q = self.hand.posture(self.hand.open_amplitudes())
         self.teleport(q)
-        self._pre = self._stop = self._closed = q
+        self._pre = self._closed = q
         self._command(q)
 
     def set_force_limit(self, force_n: float) -> None:
@@ -250,14 +245,14 @@ class PybulletHandServos(_HandDriver):
         a = grasp.pregrasp_amplitudes
         pre_a = np.array(hand.open_amplitudes() if a is None else a, dtype=np.float64)
         self._pre = hand.posture(pre_a)
-        self._stop, self._closed = closing_path(hand, grasp)  # as MuJoCo's
+        self._closed = closed_target(hand, grasp)  # as MuJoCo's: each finger to its stop
         self._command(self._pre)
 
     def command_closing(self, s: float, close_time_s: float) -> None:
         """Command the posture a fraction ``s`` (0..1) of the way from pre-shape to closed
         (the backend ramps ``s`` over ``close_ramp_fraction`` of ``close_time_s``)."""
         s = min(max(s, 0.0), 1.0)
-        self._command(closing_posture(self._pre, self._stop, self._closed, s))
+        self._command(self._pre + s * (self._closed - self._pre))
 
     def _command(self, q: Float) -> None:
         # One call per joint: the array form takes no speed limit.
