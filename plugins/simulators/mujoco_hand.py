@@ -207,10 +207,8 @@ class MujocoHandServos:
     """A described hand in one compiled model: postures commanded to its servos, force
     limits, contacts per finger.
 
-    Closing drives each finger along the closing eigengrasp from the grasp's pre-shape to
-    :data:`SQUEEZE_AMPLITUDE` past the posture the planner stopped it at (at most the end of
-    the range; :func:`closed_target`; the other eigengrasps held), so each servo saturates at
-    its force limit on the object and the fingers reach it together.
+    Closing drives the closing eigengrasp from the grasp's pre-shape to the end of its range
+    (the other eigengrasps held), so each servo saturates at its force limit on the object.
     """
 
     def __init__(self, model: Any, hand: GripperSpec) -> None:
@@ -243,14 +241,15 @@ class MujocoHandServos:
         model.actuator_forcerange[self.act] = np.c_[-self.limits * scale, self.limits * scale]
 
     def command_preshape(self, data: Any, grasp: Grasp) -> None:
-        """Command the grasp's pre-shape; remember the closed target of its closing
-        (:func:`closed_target`)."""
+        """Command the grasp's pre-shape; remember the closed target of its closing."""
         hand = self.hand
         pre_a = grasp.pregrasp_amplitudes
         if pre_a is None:
             pre_a = hand.open_amplitudes()
         self._pre = hand.posture(pre_a)
-        self._closed = closed_target(hand, grasp)
+        closed_a = np.array(pre_a, dtype=np.float64)
+        closed_a[hand.close_eigengrasp] = hand.amplitude_range[hand.close_eigengrasp, 1]
+        self._closed = hand.posture(closed_a)
         data.ctrl[self.act] = self._pre[self.actuated]
 
     def command_closing(self, data: Any, s: float) -> None:
@@ -263,37 +262,6 @@ class MujocoHandServos:
     ) -> tuple[Float, tuple[bool, ...]]:
         """Finger-object contact points in the object frame, and which fingers touch."""
         return _finger_object_contacts(data, self.geoms, obj_geoms, T_world_obj)
-
-
-# How far past each finger's planned stop (closing amplitude, rad) the closing drives it:
-# enough for the servo to saturate on the object (its limit is reached at 0.046 rad of error)
-# and to cover a few millimetres between the fused cloud and the object; not so far that a
-# finger that pushed the object away sweeps on over it (issue 10: with every finger driven to
-# the end of the range, the first to arrive pushed the hammer's handle away and all three
-# closed over it). Each finger so travels its own way to its stop in the same ramp: the
-# fingers meet the object together. inf: to the end of the range.
-SQUEEZE_AMPLITUDE = 0.15
-
-
-def closed_target(hand: GripperSpec, grasp: Grasp) -> Float:
-    """The posture the closing drives toward: the end of the closing eigengrasp from the
-    grasp's pre-shape, each finger's closing joints held at most :data:`SQUEEZE_AMPLITUDE`
-    past the posture the planner stopped it at (``grasp.joint_positions``)."""
-    pre_a = grasp.pregrasp_amplitudes
-    if pre_a is None:
-        pre_a = hand.open_amplitudes()
-    ci = hand.close_eigengrasp
-    closed_a = np.array(pre_a, dtype=np.float64)
-    closed_a[ci] = hand.amplitude_range[ci, 1]
-    full = hand.posture(closed_a)
-    if not np.isfinite(SQUEEZE_AMPLITUDE) or grasp.joint_positions is None:
-        return full
-    # Joint motion per unit of closing amplitude (0 for the joints the closing does not move).
-    step_a = np.array(pre_a, dtype=np.float64)
-    step_a[ci] += 1.0
-    dq = hand.posture(step_a) - hand.posture(np.asarray(pre_a, dtype=np.float64))
-    q = np.asarray(grasp.joint_positions, dtype=np.float64) + SQUEEZE_AMPLITUDE * dq
-    return np.where(dq > 0, np.minimum(q, full), np.where(dq < 0, np.maximum(q, full), full))
 
 
 def _finger_object_contacts(

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from taskgrasp_core.types import Grasp, GripperSpec
 from taskgrasp_plugins.simulators.common import FINGER_JOINTS, FINGER_MAX_M
 from taskgrasp_plugins.simulators.execution import approach_opening_m
-from taskgrasp_plugins.simulators.mujoco_hand import FINGER_BODIES, closed_target, is_parallel_jaw
+from taskgrasp_plugins.simulators.mujoco_hand import FINGER_BODIES, is_parallel_jaw
 from taskgrasp_plugins.simulators.pybullet_scene import PybulletClient
 
 Float = NDArray[np.float64]
@@ -185,10 +185,9 @@ class PybulletHandServos(_HandDriver):
 
     The description's ``kp``/``kv`` are MuJoCo servo gains (N m/rad, N m s/rad); PyBullet's
     POSITION_CONTROL is a velocity constraint with its own per-step gains, so here only the
-    force limits (and the URDF's joint speed limits) carry over. Closing drives each finger
-    from the pre-shape to a little past its planned stop (``mujoco_hand.closed_target``, as
-    MuJoCo's servos), the other eigengrasps held, so each motor saturates at its force limit
-    on the object.
+    force limits (and the URDF's joint speed limits) carry over. Closing drives the closing
+    eigengrasp from the pre-shape to the end of its range, the others held, so each motor
+    saturates at its force limit on the object.
     """
 
     close_ramp_fraction = SERVO_CLOSE_RAMP
@@ -245,7 +244,8 @@ class PybulletHandServos(_HandDriver):
         a = grasp.pregrasp_amplitudes
         pre_a = np.array(hand.open_amplitudes() if a is None else a, dtype=np.float64)
         self._pre = hand.posture(pre_a)
-        self._closed = closed_target(hand, grasp)  # as MuJoCo's: each finger to its stop
+        pre_a[hand.close_eigengrasp] = hand.amplitude_range[hand.close_eigengrasp, 1]
+        self._closed = hand.posture(pre_a)
         self._command(self._pre)
 
     def command_closing(self, s: float, close_time_s: float) -> None:
