@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import nnls
 from scipy.spatial import cKDTree
 
 from taskgrasp_core.errors import ConfigError
@@ -191,8 +192,6 @@ def cone_imbalance(normals: Float, mu: float, n_edges: int = FRICTION_CONE_EDGES
     writing ``w = s v`` with ``sum v = 1``, the best ``s`` leaves ``|E.T v|^2 / (1 +
     |E.T v|^2)``, which grows with ``|E.T v|``, so the same ``v`` minimises both.
     """
-    from scipy.optimize import nnls
-
     edges = cone_edges(normals, mu, n_edges)
     if len(edges) == 0:
         return np.inf
