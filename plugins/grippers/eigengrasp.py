@@ -192,7 +192,11 @@ def cone_imbalance(normals: Float, mu: float, n_edges: int = FRICTION_CONE_EDGES
     writing ``w = s v`` with ``sum v = 1``, the best ``s`` leaves ``|E.T v|^2 / (1 +
     |E.T v|^2)``, which grows with ``|E.T v|``, so the same ``v`` minimises both.
     """
-    edges = cone_edges(normals, mu, n_edges)
+    return _hull_distance(cone_edges(normals, mu, n_edges))
+
+
+def _hull_distance(edges: Float) -> float:
+    """Distance from the origin to the convex hull of ``edges`` (m, 3) (:func:`cone_imbalance`)."""
     if len(edges) == 0:
         return np.inf
     A = np.vstack([edges.T, np.ones((1, len(edges)))])
@@ -216,7 +220,7 @@ def cones_balance(normals: Float, mu: float, n_edges: int = FRICTION_CONE_EDGES)
     m_norm = float(np.sqrt(m @ m))
     if m_norm > 0.0 and float((edges @ m).min()) > CONE_TOLERANCE * m_norm:
         return False
-    return cone_imbalance(normals, mu, n_edges) <= CONE_TOLERANCE
+    return _hull_distance(edges) <= CONE_TOLERANCE
 
 
 def hull_lowest_z(T_world_link: Float, hull_vertices: Float) -> Float:
