@@ -150,7 +150,10 @@ class GripperModel(Protocol):
     then puts the TCP at the seed, approaching against its normal. A hand may also offer
     ``close_many(cloud, T_world_gripper (C, 4, 4), support_z_m) -> (grasps, reasons)``: the
     same closing as ``close_on`` for C poses at once (a list of C grasps or None, and C
-    reasons, "" for a grasp); the sampler then closes a whole round in one call.
+    reasons, "" for a grasp); the sampler then closes a whole round in one call. Either may
+    take a keyword ``like`` (a grasp of this hand): close keeping that grasp's amplitudes of
+    the eigengrasps other than the closing one (its spread), which the sampler's local
+    refinement passes so it searches the pose around the best grasp, not its posture again.
     """
 
     spec: GripperSpec

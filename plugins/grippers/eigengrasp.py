@@ -527,7 +527,11 @@ class EigengraspHand:
     # -- closing -----------------------------------------------------------------------------
 
     def close_many(
-        self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
+        self,
+        cloud: SurfaceCloud,
+        T_world_gripper: Float,
+        support_z_m: float,
+        like: Grasp | None = None,
     ) -> tuple[list[Grasp | None], list[str]]:
         """:meth:`close_on` for many poses (C, 4, 4) at once: the grasps (None where
         rejected) and the reasons ("" for a grasp). Same results, a fraction of the time
@@ -536,10 +540,14 @@ class EigengraspHand:
             from taskgrasp_plugins.grippers.eigengrasp_batch import BatchClosing
 
             self._batch = BatchClosing(self)
-        return self._batch.close_many(cloud, T_world_gripper, support_z_m)
+        return self._batch.close_many(cloud, T_world_gripper, support_z_m, like)
 
     def close_on(
-        self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
+        self,
+        cloud: SurfaceCloud,
+        T_world_gripper: Float,
+        support_z_m: float,
+        like: Grasp | None = None,
     ) -> Grasp | None:
         """Close from the pre-shape at ``T_world_gripper``; None (with ``last_rejection``) if
         it collides, reaches below the support, or touches with fewer than two fingers.
@@ -548,7 +556,9 @@ class EigengraspHand:
         with the hand retreated along its approach (:func:`retreat_m`); if the pre-shapes
         went through the support, one more levelled (:func:`levelled`), and that one's
         retreat. The closing with the most contacts (then the straightest pressing) over all
-        of them wins, the first on a tie."""
+        of them wins, the first on a tie. With ``like`` (a grasp of this hand), only the
+        spread of that grasp is tried (:meth:`spreads_like`): the refinement's local search
+        moves the pose and keeps the posture the seed's search chose."""
         spec = self.spec
         T_world_gripper = np.asarray(T_world_gripper, dtype=np.float64)
         T_world_hand = T_world_gripper @ invert(spec.T_hand_tcp)
@@ -558,7 +568,8 @@ class EigengraspHand:
         self._support_z = support_z_m
         best: tuple[tuple[int, float], Grasp] | None = None
         reasons: list[str] = []
-        for spread in self._spreads():
+        spreads = self._spreads()
+        for spread in (spreads[i] for i in self.spreads_like(like)):
             # The pose; then its retreat (a finger stopped on the support) or its levelled
             # pose (the pre-shape went through the support); then the levelled pose's retreat.
             attempts: list[tuple[Float, str]] = [(T_world_hand, "pose")]
@@ -609,6 +620,24 @@ class EigengraspHand:
         self._T_world_hand = T_world_hand
         result, back = self._close_once(spread, pts, normals, T_world_hand, support_z_m)
         return result, back, back < 0 and result == "support"
+
+    def spreads_like(self, like: Grasp | None) -> list[int]:
+        """Indices into the spreads (``spread_values``) to try: all of them, or with ``like``
+        the one whose amplitudes of the other eigengrasps are those of ``like``'s pre-shape
+        (all of them again when none is: a grasp of another hand or configuration)."""
+        spreads = self._spreads()
+        every = list(range(len(spreads)))
+        if like is None or like.pregrasp_amplitudes is None or len(spreads) == 1:
+            return every
+        spec = self.spec
+        others = [i for i in range(len(spec.eigengrasp_names)) if i != spec.close_eigengrasp]
+        a = np.asarray(like.pregrasp_amplitudes, dtype=np.float64)
+        if a.shape != (len(spec.eigengrasp_names),):
+            return every
+        for i, spread in enumerate(spreads):
+            if np.array_equal(spread[others], a[others]):
+                return [i]
+        return every
 
     def _spreads(self) -> list[Float]:
         """Amplitude vectors of the pre-shapes to try (one per spread value)."""

@@ -51,6 +51,8 @@ Bool = NDArray[np.bool_]
 CHUNK_M = 0.012  # edge of the link-frame cells that group a link's points into chunks
 NEAR_VOXEL_M = 0.004  # voxel of the coarse grid of :class:`NearGrid` for chunks
 LINK_VOXEL_M = 0.008  # and for whole links
+# What a closing of :meth:`BatchClosing._all_attempts` is: at its pose, retreated, levelled.
+_POSE, _RETREAT, _LEVEL = 0, 1, 2
 
 
 def _apply(T: Float, points: Float) -> Float:
@@ -296,16 +298,22 @@ class BatchClosing:
     # -- closing -----------------------------------------------------------------------------
 
     def close_many(
-        self, cloud: SurfaceCloud, T_world_gripper: Float, support_z_m: float
+        self,
+        cloud: SurfaceCloud,
+        T_world_gripper: Float,
+        support_z_m: float,
+        like: Grasp | None = None,
     ) -> tuple[list[Grasp | None], list[str]]:
         """Close from the pre-shape at each of ``T_world_gripper`` (C, 4, 4): per pose the
         grasp or None, and the reason ("" for a grasp), as ``close_on`` gives them.
 
         Every candidate x spread closes at its pose and is followed up as ``close_on`` does
         (:meth:`_all_attempts`: retreated, levelled); per candidate the best of all its
-        closings wins, in the reference's order (spread by spread, the pose first)."""
+        closings wins, in the reference's order (spread by spread, the pose first). With
+        ``like``, only the spread of that grasp (:meth:`EigengraspHand.spreads_like`)."""
         Tg = np.asarray(T_world_gripper, dtype=np.float64).reshape(-1, 4, 4)
-        n_c, n_s = len(Tg), len(self.spreads)
+        spread_ids = np.asarray(self.hand.spreads_like(like), dtype=np.int64)
+        n_c, n_s = len(Tg), len(spread_ids)
         self.cloud_data(cloud)
         T_wh = Tg @ self.T_tcp_hand  # (C, 4, 4)
         grasps: list[Grasp | None] = [None] * n_c
@@ -318,8 +326,8 @@ class BatchClosing:
             return grasps, reasons
         # Closings: every live candidate x spread.
         kc = np.repeat(live, n_s)  # candidate of each closing
-        ks = np.tile(np.arange(n_s), len(live))  # spread of each closing
-        tries = self._all_attempts(T_wh[kc], ks, support_z_m, cloud)
+        ks = np.tile(spread_ids, len(live))  # spread of each closing
+        tries = self._all_attempts(T_wh[kc], ks, n_s, support_z_m, cloud)
         for i, c in enumerate(live):
             best: tuple[tuple[int, float], _Attempt, int, list] | None = None
             found: list[str] = []
@@ -347,47 +355,60 @@ class BatchClosing:
         return grasps, reasons
 
     def _all_attempts(
-        self, T_wh: Float, ks: Int, support_z_m: float, cloud: SurfaceCloud
+        self, T_wh: Float, ks: Int, n_s: int, support_z_m: float, cloud: SurfaceCloud
     ) -> list[list[tuple[_Attempt, int] | str]]:
-        """Every closing (n) at its pose, then as the reference follows it up: retreated when
-        a finger stopped on the support, levelled when its pre-shapes went through the
-        support, and a levelled pose retreated in turn. Per closing, its attempts in the
-        reference's order: (pass, index in it), or "no contact" for a pose with nothing in
-        reach."""
+        """Every closing (n: the poses x ``n_s`` spreads ``ks``, pose by pose) at its pose,
+        then as the reference follows it up: retreated when a finger stopped on the support,
+        levelled when its pre-shapes went through the support, and a levelled pose retreated
+        in turn. Per closing, its attempts in the reference's order: (pass, index in it), or
+        "no contact" for a pose with nothing in reach."""
         hand = self.hand
         n = len(T_wh)
         tries: list[list[tuple[_Attempt, int] | str]] = [[] for _ in range(n)]
-        todo: list[tuple[str, Int, Float]] = [("pose", np.arange(n), T_wh)]
+        # Passes of closings: the poses; then their retreats and levelled poses together (a
+        # closing has at most one of the two: a retreat needs a pre-shape clear of the
+        # support, a levelled pose one that is not); then the levelled poses' retreats.
+        # Fewer, larger passes; each closing's attempts stay in the reference's order.
+        todo: list[tuple[Int, Float, Int]] = [(np.arange(n), T_wh, np.full(n, _POSE))]
         key0 = 0
         while todo:
-            kind, ids, T = todo.pop(0)
-            if kind != "pose":  # the candidates were checked for points in reach already
+            ids, T, kind = todo.pop(0)
+            if np.any(kind != _POSE):  # the poses were checked for points in reach already
                 ok = np.zeros(len(ids), dtype=bool)
                 ok[self._live(T)] = True
                 for k in ids[~ok]:
                     tries[int(k)].append("no contact")
-                ids, T = ids[ok], T[ok]
+                ids, T, kind = ids[ok], T[ok], kind[ok]
             if len(ids) == 0:
                 continue
             # Palm tests are remembered per pose: a pose's spreads share theirs.
-            if kind == "pose":
-                keys = np.asarray(ids // len(self.spreads), dtype=np.int64)
+            if np.all(kind == _POSE):
+                keys = np.asarray(ids // n_s, dtype=np.int64)
             else:
                 keys = key0 + np.arange(len(ids))
             key0 = max(key0, int(keys.max()) + 1) + n
             att = self._attempt(T, keys, ks[ids], support_z_m, cloud)
             for j, k in enumerate(ids):
                 tries[int(k)].append((att, j))
-            if kind != "retreat":
-                sel = np.flatnonzero(att.retreat > 0)
-                if len(sel):
-                    todo.append(("retreat", ids[sel], retreated(T[sel], att.retreat[sel])))
-            if kind == "pose" and hand.max_level_rad > 0:
-                sel = np.flatnonzero(att.blocked)
+            nxt: list[tuple[Int, Float, Int]] = []
+            sel = np.flatnonzero((att.retreat > 0) & (kind != _RETREAT))
+            if len(sel):
+                back = retreated(T[sel], att.retreat[sel])
+                nxt.append((ids[sel], back, np.full(len(sel), _RETREAT)))
+            if hand.max_level_rad > 0:
+                sel = np.flatnonzero(att.blocked & (kind == _POSE))
                 if len(sel):
                     T_l, ok = levelled(T[sel], self.spec.T_hand_tcp, hand.max_level_rad)
                     if ok.any():
-                        todo.append(("level", ids[sel[ok]], T_l[ok]))
+                        nxt.append((ids[sel[ok]], T_l[ok], np.full(int(ok.sum()), _LEVEL)))
+            if nxt:
+                todo.append(
+                    (
+                        np.concatenate([x[0] for x in nxt]),
+                        np.concatenate([x[1] for x in nxt]),
+                        np.concatenate([x[2] for x in nxt]),
+                    )
+                )
         return tries
 
     def _live(self, T_wh: Float) -> Int:

@@ -9,6 +9,7 @@ filtered, scored; the best is refined locally in 3 iterations with offsets of 15
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -249,10 +250,12 @@ class SeedSampler:
         for _ in range(self.refine_iterations):
             T0 = best.grasp.T_world_gripper
             # Re-open around each perturbed pose and close again (all of them at once: the
-            # comparisons below run in the same order as one by one).
+            # comparisons below run in the same order as one by one). The search is local in
+            # the pose: a hand that can keeps the best grasp's spread (``like``).
             poses = [T0 @ delta for delta in _perturbations(angle, offset)]
             self._refined += len(poses)
-            for g, _ in zip(*close_all(gripper, cloud, poses, support_z_m), strict=True):
+            closed = close_all(gripper, cloud, poses, support_z_m, like=best.grasp)
+            for g, _ in zip(*closed, strict=True):
                 if g is None or not accept(g):
                     continue
                 g = replace(g, seed_index=best.grasp.seed_index)
@@ -264,25 +267,40 @@ class SeedSampler:
 
 
 def close_all(
-    gripper: GripperModel, cloud: SurfaceCloud, poses: Sequence[Float], support_z_m: float
+    gripper: GripperModel,
+    cloud: SurfaceCloud,
+    poses: Sequence[Float],
+    support_z_m: float,
+    like: Grasp | None = None,
 ) -> tuple[list[Grasp | None], list[str]]:
     """Close ``gripper`` from each of ``poses``: the grasps (None where rejected) and the
     reasons. A hand with ``close_many`` (the eigengrasp hands) closes them all in one batch;
-    any other is closed one pose at a time with ``close_on``."""
+    any other is closed one pose at a time with ``close_on``. ``like`` goes to a hand whose
+    closing takes it (the posture to keep, ``GripperModel``); the others close as always."""
     many = getattr(gripper, "close_many", None)
+    close = many if many is not None else gripper.close_on
+    kwargs = {"like": like} if like is not None and _takes_like(close) else {}
     if many is not None:
         if not poses:
             return [], []
-        return many(cloud, np.stack(poses), support_z_m)
+        return many(cloud, np.stack(poses), support_z_m, **kwargs)
     grasps: list[Grasp | None] = []
     reasons: list[str] = []
     for T in poses:
-        g = gripper.close_on(cloud, T, support_z_m)
+        g = gripper.close_on(cloud, T, support_z_m, **kwargs)
         grasps.append(g)
         reasons.append(
             "" if g is not None else str(getattr(gripper, "last_rejection", "") or "no grasp")
         )
     return grasps, reasons
+
+
+def _takes_like(close: Callable[..., object]) -> bool:
+    """Whether a hand's closing method has a ``like`` parameter."""
+    try:
+        return "like" in inspect.signature(close).parameters
+    except (TypeError, ValueError):  # a builtin or C callable without a signature
+        return False
 
 
 def _perturbations(angle_rad: float, offset_m: float) -> list[Float]:

@@ -6,6 +6,7 @@ table filter's hull vertices."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -88,6 +89,37 @@ def test_batched_closing_equals_close_on_for_the_barrett_hand():
     poses = _poses_around(cloud, 8, 1)
     seen = _check_agree(hand, cloud, poses, support_z_m=0.0)
     assert "" in seen  # some candidates grasp the box
+
+
+def test_closing_like_a_grasp_keeps_its_spread_in_both_closings():
+    hand = EigengraspHand(description="barrett")
+    cloud = _box_cloud((0.03, 0.02, 0.06), spacing_m=0.003)
+    poses = _poses_around(cloud, 8, 1)
+    grasps, _ = hand.close_many(cloud, poses, 0.0)
+    spread = [i for i in range(len(hand.spec.eigengrasp_names)) if i != hand.spec.close_eigengrasp]
+    first = hand._spreads()[0][spread]
+    # A grasp at a spread other than the first, so "keeps" differs from "the first".
+    like = next(g for g in grasps if g is not None and not np.array_equal(g.amplitudes[spread], first))
+    (k,) = hand.spreads_like(like)
+    assert np.array_equal(hand._spreads()[k][spread], like.pregrasp_amplitudes[spread])
+    kept, reasons = hand.close_many(cloud, poses, 0.0, like=like)
+    assert any(g is not None for g in kept)
+    for T, g, r in zip(poses, kept, reasons, strict=True):
+        ref = hand.close_on(cloud, T, 0.0, like=like)
+        assert r == hand.last_rejection and _same(ref, g)
+        if g is not None:
+            assert np.array_equal(g.amplitudes[spread], like.amplitudes[spread])
+
+
+def test_spreads_like_tries_every_spread_without_a_grasp_of_the_hand():
+    hand = EigengraspHand(description="barrett")
+    cloud = _box_cloud((0.03, 0.02, 0.06), spacing_m=0.003)
+    grasps, _ = hand.close_many(cloud, _poses_around(cloud, 8, 1), 0.0)
+    g = next(g for g in grasps if g is not None)
+    every = list(range(len(hand.spread_values)))
+    assert hand.spreads_like(None) == every
+    odd = g.pregrasp_amplitudes + 0.0123  # a spread this configuration does not try
+    assert hand.spreads_like(replace(g, pregrasp_amplitudes=odd)) == every
 
 
 def _box_cloud(half, spacing_m: float) -> SurfaceCloud:
