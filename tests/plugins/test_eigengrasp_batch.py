@@ -99,7 +99,8 @@ def test_closing_like_a_grasp_keeps_its_spread_in_both_closings():
     spread = [i for i in range(len(hand.spec.eigengrasp_names)) if i != hand.spec.close_eigengrasp]
     first = hand._spreads()[0][spread]
     # A grasp at a spread other than the first, so "keeps" differs from "the first".
-    like = next(g for g in grasps if g is not None and not np.array_equal(g.amplitudes[spread], first))
+    others = [g for g in grasps if g is not None]
+    like = next(g for g in others if not np.array_equal(g.amplitudes[spread], first))
     (k,) = hand.spreads_like(like)
     assert np.array_equal(hand._spreads()[k][spread], like.pregrasp_amplitudes[spread])
     kept, reasons = hand.close_many(cloud, poses, 0.0, like=like)
