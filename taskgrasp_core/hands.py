@@ -20,6 +20,7 @@ Example::
 
 from __future__ import annotations
 
+import functools
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
@@ -213,11 +214,26 @@ def link_poses(spec: GripperSpec, q: Any) -> dict[str, Float]:
 
 def _axis_angle(axis: Float, angles: Float) -> Float:
     """(B, 3, 3) rotations about a unit ``axis`` by ``angles`` (B,) (Rodrigues)."""
-    x, y, z = axis
-    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    K, K2 = _cross_matrices(tuple(float(v) for v in axis))
     s = np.sin(angles)[:, None, None]
     c = np.cos(angles)[:, None, None]
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+    return _EYE3 + s * K + (1.0 - c) * K2
+
+
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
+
+
+@functools.lru_cache(maxsize=256)
+def _cross_matrices(axis: tuple[float, float, float]) -> tuple[Float, Float]:
+    """The cross-product matrix K of ``axis`` and K @ K (read-only): a hand's joints have a
+    few axes, and forward kinematics builds rotations about them thousands of times."""
+    x, y, z = axis
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    K2 = K @ K
+    K.setflags(write=False)
+    K2.setflags(write=False)
+    return K, K2
 
 
 def _pose_key(data: Mapping[str, Any], key: str, where: str) -> Float:

@@ -7,9 +7,7 @@ contact_band_m: 0.002
 collision_margin_m: 0.001
 close_steps: 12
 bisections: 5
-# Spreads 0 and 90 deg (at 180 all fingers lie on one side). GraspIt!'s origin, 65 deg, gave
-# the best grasp on 1 of 20 library clouds and cost 17 % of the planning time (docs/hands.md).
-spread_values: [0.0, 0.5]
+spread_values: [0.0, 0.36, 0.5]  # 0, 65 (GraspIt!'s origin), 90 deg: at 180 all fingers lie on one side
 preshape_values: [0.0, 0.3, 0.5]
 point_spacing_m: 0.005
 seed_approach: palm

@@ -51,6 +51,8 @@ Bool = NDArray[np.bool_]
 CHUNK_M = 0.012  # edge of the link-frame cells that group a link's points into chunks
 NEAR_VOXEL_M = 0.004  # voxel of the coarse grid of :class:`NearGrid` for chunks
 LINK_VOXEL_M = 0.008  # and for whole links
+# Closings x coarse steps the coarse pass tests per call, at most (:meth:`BatchClosing._close`).
+STEP_BATCH = 1024
 # What a closing of :meth:`BatchClosing._all_attempts` is: at its pose, retreated, levelled.
 _POSE, _RETREAT, _LEVEL = 0, 1, 2
 
@@ -489,13 +491,15 @@ class BatchClosing:
                     break
                 hit[sub] |= self.link_hits(link, T[rest[sub], li]) > 0
             reason[rest[hit]] = "collision"
-            for j in rest[~hit]:  # the palm swallowing a thin part: per candidate, once
-                c = int(kc[todo[j]])
-                key = c if keys is None else int(keys[c])
-                if key not in palm_blocked:
-                    palm_blocked[key] = self._palm_inside(T_wh[c], cloud)
-                if palm_blocked[key]:
-                    reason[j] = "collision"
+            # The palm swallowing a thin part: tested once per pose, all new poses at once.
+            js = rest[~hit]
+            cs = kc[todo[js]]
+            ids = cs if keys is None else keys[cs]
+            fresh = {int(k): int(c) for k, c in zip(ids, cs, strict=True) if k not in palm_blocked}
+            if fresh:
+                inside = self._palms_inside(T_wh[list(fresh.values())], cloud)
+                palm_blocked.update(zip(fresh, inside.tolist(), strict=True))
+            reason[js[[palm_blocked[int(k)] for k in ids]]] = "collision"
             clear = reason == ""
             chosen[todo[clear]] = p
             for j in np.flatnonzero(~clear):
@@ -530,32 +534,35 @@ class BatchClosing:
         hv = self.hand.support_hulls[link]
         return hull_lowest_z(T_world_link, hv) < support_z_m + self.hand.contact_band_m
 
-    def _palm_inside(self, T_world_hand: Float, cloud: SurfaceCloud) -> bool:
-        """Whether a cloud point lies inside a palm link (the reference's last pre-shape test;
-        the palm does not move, so it holds for every pre-shape of the candidate)."""
+    def _palms_inside(self, T_world_hand: Float, cloud: SurfaceCloud) -> Bool:
+        """Whether a cloud point lies inside a palm link, for hand poses (m, 4, 4): (m,). The
+        reference's last pre-shape test; the palm does not move, so it holds for every
+        pre-shape of the pose. One KD-tree query for all poses, then one inside test for
+        all the points found."""
         assert self._data is not None
         hand = self.hand
+        m = len(T_world_hand)
+        out = np.zeros(m, dtype=bool)
         poses = self.pre_poses[0, 0]
         for link in self.spec.palm_links:
             geom = hand.geometry.get(link)
-            if geom is None:
+            if geom is None or m == 0:
                 continue
-            T = T_world_hand @ poses[self.link_index[link]]
-            centre = T[:3, :3] @ geom.center + T[:3, 3]
+            T = T_world_hand @ poses[self.link_index[link]]  # (m, 4, 4)
+            centre = T[:, :3, :3] @ geom.center + T[:, :3, 3]
+            found = self._data.tree.query_ball_point(centre, geom.radius)
+            counts = np.fromiter((len(x) for x in found), dtype=np.int64, count=m)
+            if counts.sum() == 0:
+                continue
+            idx = np.concatenate([np.asarray(x, dtype=np.int64) for x in found])
+            owner = np.repeat(np.arange(m), counts)
+            pts = cloud.points_world[idx]
             # The reference looks only at points within the hand's reach of its origin.
-            close = np.asarray(
-                self._data.tree.query_ball_point(centre, geom.radius), dtype=np.int64
-            )
-            pts = cloud.points_world[close]
-            keep = np.linalg.norm(pts - T_world_hand[:3, 3], axis=1) <= hand._reach_m
-            close = close[keep]
-            if len(close) and np.any(
-                geom.inside(
-                    (cloud.points_world[close] - T[:3, 3]) @ T[:3, :3], -hand.collision_margin_m
-                )
-            ):
-                return True
-        return False
+            keep = np.linalg.norm(pts - T_world_hand[owner, :3, 3], axis=1) <= hand._reach_m
+            pts, owner = pts[keep], owner[keep]
+            local = np.einsum("ni,nij->nj", pts - T[owner, :3, 3], T[owner, :3, :3])
+            out[owner[geom.inside(local, -hand.collision_margin_m)]] = True
+        return out
 
     def _mixed(self, a0: Float, close: Float) -> Float:
         """Joint vectors (n, D) with finger f's closing joints at amplitude ``close[:, f]``
@@ -604,24 +611,33 @@ class BatchClosing:
                 poses = self.step_poses[ks, kp, 0]
                 static_hit[:, f] = (self._counts(T_wh, poses, static_ids[f]) > 0).any(axis=1)
         first[static_hit] = 0
-        for t in range(steps.shape[1]):
+        # A few closings (the refinement's) test several steps per call: their time goes into
+        # the calls, not the points; many test one step per call and stop at the first touch.
+        n_t = steps.shape[1]
+        n_b = max(1, min(n_t, STEP_BATCH // max(n, 1)))
+        for t0 in range(0, n_t, n_b):
+            block = np.arange(t0, min(t0 + n_b, n_t))
             for f in range(n_f):
                 rows = all_rows[first[:, f] < 0]
                 if len(rows) == 0 or not moving_ids[f]:
                     continue
-                poses = self.step_poses[ks[rows], kp[rows], t]  # (r, L, 4, 4)
-                touching = np.zeros(len(rows), dtype=bool)
+                poses = self.step_poses[ks[rows][:, None], kp[rows][:, None], block[None]]
+                poses = poses.reshape(len(rows) * len(block), -1, 4, 4)  # closing by closing
+                T_rows = np.repeat(T_wh[rows], len(block), axis=0)
+                touching = np.zeros(len(T_rows), dtype=bool)
                 if stop_at_support:  # the support stops a finger as the cloud does
                     for li in moving_ids[f]:
-                        T = T_wh[rows] @ poses[:, li]
+                        T = T_rows @ poses[:, li]
                         touching |= self._on_support(T, self.links[li], support_z_m)
                 for li in moving_ids[f]:
                     sub = np.flatnonzero(~touching)
                     if len(sub) == 0:
                         break
-                    T = T_wh[rows[sub]] @ poses[sub, li]
+                    T = T_rows[sub] @ poses[sub, li]
                     touching[sub] |= self.link_hits(self.links[li], T) > 0
-                first[rows[touching], f] = t
+                touching = touching.reshape(len(rows), len(block))
+                hit = touching.any(axis=1)
+                first[rows[hit], f] = block[touching[hit].argmax(axis=1)]
         touching = first >= 0
         hit = np.where(touching, np.take_along_axis(steps, np.maximum(first, 0), axis=1), np.nan)
         free = np.where(
