@@ -27,6 +27,8 @@ to ``contact_band_m / 2`` around the first touching step.
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
@@ -132,13 +134,16 @@ def imbalance(directions: Float) -> float:
     d = np.asarray(directions, dtype=np.float64)
     k = len(d)
     best = float(np.min(np.sqrt(np.einsum("ij,ij->i", d, d)))) if k else np.inf
+    rows = d.tolist()  # a few 3-vectors: plain floats are faster than numpy here
     for i in range(k):
         for j in range(i + 1, k):
-            e = d[j] - d[i]
-            ee = float(e @ e)
+            a, b = rows[i], rows[j]
+            e = [b[0] - a[0], b[1] - a[1], b[2] - a[2]]
+            ee = e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
             if ee > 0:
-                t = min(max(-float(d[i] @ e) / ee, 0.0), 1.0)
-                best = min(best, float(np.linalg.norm(d[i] + t * e)))
+                t = min(max(-(a[0] * e[0] + a[1] * e[1] + a[2] * e[2]) / ee, 0.0), 1.0)
+                p = [a[0] + t * e[0], a[1] + t * e[1], a[2] + t * e[2]]
+                best = min(best, math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]))
     for mask in range(1, 1 << k):
         idx = [i for i in range(k) if mask >> i & 1]
         if len(idx) < 3:
@@ -146,7 +151,17 @@ def imbalance(directions: Float) -> float:
         sub = d[idx]
         # The nearest point of the affine hull: sub[0] + E w, with E the edges from sub[0].
         E = (sub[1:] - sub[0]).T
-        w, *_ = np.linalg.lstsq(E, -sub[0], rcond=None)
+        if len(idx) == 3:  # a triangle: the 2 x 2 normal equations, solved in closed form
+            g = E.T @ E
+            det = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
+            if det <= 1e-12 * max(g[0, 0] * g[1, 1], 1e-300):
+                continue  # degenerate: its segments were tested above
+            r = -(E.T @ sub[0])
+            w = np.array(
+                [(g[1, 1] * r[0] - g[0, 1] * r[1]) / det, (g[0, 0] * r[1] - g[1, 0] * r[0]) / det]
+            )
+        else:
+            w, *_ = np.linalg.lstsq(E, -sub[0], rcond=None)
         if np.all(w >= -1e-12) and w.sum() <= 1.0 + 1e-12:
             best = min(best, float(np.linalg.norm(sub[0] + E @ w)))
     return best
@@ -159,25 +174,35 @@ def cone_edges(normals: Float, mu: float, n_edges: int = FRICTION_CONE_EDGES) ->
     in it (slightly narrower than the cone, so a closing it balances the cone balances too)."""
     n = np.asarray(normals, dtype=np.float64)
     u = -n / np.sqrt(np.einsum("ij,ij->i", n, n))[:, None]
-    # Tangents: u x e_i for the world axis e_i least aligned with u, then u x t1.
-    i = np.argmin(np.abs(u), axis=1)
-    zero = np.zeros(len(u))
-    across = np.stack(  # u x e_0, u x e_1, u x e_2: (k, 3 axes, 3)
+    # Tangents: t1 = u x e_i for the world axis e_i least aligned with u, then t2 = u x t1.
+    e = np.eye(3)[np.argmin(np.abs(u), axis=1)]
+    t1 = _cross_rows(u, e)
+    t1 /= np.sqrt(np.einsum("ij,ij->i", t1, t1))[:, None]
+    t2 = _cross_rows(u, t1)
+    c, s = _edge_angles(n_edges)
+    # u, t1, t2 are orthonormal: every edge u + mu (cos t1 + sin t2) is sqrt(1 + mu^2) long.
+    edges = u[:, None, :] + mu * (c[:, None] * t1[:, None, :] + s[:, None] * t2[:, None, :])
+    return (edges / math.sqrt(1.0 + mu * mu)).reshape(-1, 3)
+
+
+def _cross_rows(a: Float, b: Float) -> Float:
+    """Row-wise cross products of (k, 3) arrays (``np.cross`` costs more than the rest of a
+    cone's edges)."""
+    return np.stack(
         [
-            np.stack([zero, u[:, 2], -u[:, 1]], axis=1),
-            np.stack([-u[:, 2], zero, u[:, 0]], axis=1),
-            np.stack([u[:, 1], -u[:, 0], zero], axis=1),
+            a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
         ],
         axis=1,
     )
-    t1 = across[np.arange(len(u)), i]
-    t1 /= np.sqrt(np.einsum("ij,ij->i", t1, t1))[:, None]
-    t2 = np.cross(u, t1)
+
+
+@functools.lru_cache(maxsize=8)
+def _edge_angles(n_edges: int) -> tuple[Float, Float]:
+    """cos and sin of the pyramid's ``n_edges`` edge angles about the cone axis."""
     phi = 2.0 * np.pi * np.arange(n_edges) / n_edges
-    # u, t1, t2 are orthonormal: every edge u + mu (cos t1 + sin t2) is sqrt(1 + mu^2) long.
-    coef = np.stack([np.ones(n_edges), mu * np.cos(phi), mu * np.sin(phi)]) / np.sqrt(1 + mu * mu)
-    basis = np.stack([u, t1, t2], axis=1)  # (k, 3, 3)
-    return (coef.T @ basis).reshape(-1, 3)
+    return np.cos(phi), np.sin(phi)
 
 
 def cone_imbalance(normals: Float, mu: float, n_edges: int = FRICTION_CONE_EDGES) -> float:

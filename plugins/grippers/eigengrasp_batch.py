@@ -208,6 +208,11 @@ class BatchClosing:
                 self.link_centre[name] = c
                 r_link = max(r_link, float(np.linalg.norm(ch.points - c, axis=1).max()))
         self.max_link_radius = r_link
+        # The support hulls' bounding spheres (centre, radius) in the link frame.
+        self.hull_sphere = {}
+        for name, hv in hand.support_hulls.items():
+            c = 0.5 * (hv.min(axis=0) + hv.max(axis=0))
+            self.hull_sphere[name] = (c, float(np.linalg.norm(hv - c, axis=1).max()))
         self.fingers = spec.fingers
         self.finger_links = [
             [link for link in f.links if link in self.link_index] for f in self.fingers
@@ -524,15 +529,27 @@ class BatchClosing:
             return self._lowest_z(T_world_link) < support_z_m
         out = np.zeros(len(T_world_link), dtype=bool)
         for li, link in enumerate(self.links):
-            z = hull_lowest_z(T_world_link[:, li], hand.support_hulls[link])
-            out |= z < support_z_m + hand._support_allowance(link, final)
+            level = support_z_m + hand._support_allowance(link, final)
+            out |= self._hull_below(T_world_link[:, li], link, level)
         return out
 
     def _on_support(self, T_world_link: Float, link: str, support_z_m: float) -> Bool:
         """Whether ``link`` at world poses (n, 4, 4) is within the contact band of the support
         plane (or below it): the plane stops the finger there."""
-        hv = self.hand.support_hulls[link]
-        return hull_lowest_z(T_world_link, hv) < support_z_m + self.hand.contact_band_m
+        return self._hull_below(T_world_link, link, support_z_m + self.hand.contact_band_m)
+
+    def _hull_below(self, T_world_link: Float, link: str, level: float) -> Bool:
+        """Whether the lowest point of ``link``'s support hull at world poses (n, 4, 4) lies
+        below ``level`` (:func:`hull_lowest_z`). A pose whose bounding sphere of the hull stays
+        above it cannot: only the others are tested vertex by vertex (1 um of slack for the
+        round-off of the sphere's test)."""
+        c, r = self.hull_sphere[link]
+        low = T_world_link[:, 2, :3] @ c + T_world_link[:, 2, 3] - r < level + 1e-6
+        out = np.zeros(len(T_world_link), dtype=bool)
+        rows = np.flatnonzero(low)
+        if len(rows):
+            out[rows] = hull_lowest_z(T_world_link[rows], self.hand.support_hulls[link]) < level
+        return out
 
     def _palms_inside(self, T_world_hand: Float, cloud: SurfaceCloud) -> Bool:
         """Whether a cloud point lies inside a palm link, for hand poses (m, 4, 4): (m,). The

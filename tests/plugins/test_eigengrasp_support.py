@@ -177,6 +177,19 @@ def test_imbalance_of_pressing_directions_by_hand():
     assert imbalance(np.array(tilted)) == pytest.approx(math.sin(t))
 
 
+def test_imbalance_equals_the_nearest_point_of_the_hull_by_least_squares():
+    # The triangle's closed form against the hull's distance by non-negative least squares
+    # (the cones' solver), on random directions, balanced and not.
+    from taskgrasp_plugins.grippers.eigengrasp import _hull_distance
+
+    rng = np.random.default_rng(11)
+    for k in (2, 3, 4):
+        for _ in range(60):
+            d = rng.normal(size=(k, 3)) + rng.normal(size=3) * rng.uniform(0, 2)
+            d /= np.linalg.norm(d, axis=1)[:, None]
+            assert imbalance(d) == pytest.approx(_hull_distance(d), abs=1e-9)
+
+
 def test_closings_whose_fingers_do_not_oppose_are_rejected(barrett):
     cloud = _box_cloud(BAR, spacing_m=0.003)
     poses = _top_poses(cloud)
