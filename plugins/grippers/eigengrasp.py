@@ -654,21 +654,25 @@ class EigengraspHand:
         every = list(range(len(spreads)))
         if like is None or like.pregrasp_amplitudes is None or len(spreads) == 1:
             return every
-        spec = self.spec
-        others = [i for i in range(len(spec.eigengrasp_names)) if i != spec.close_eigengrasp]
+        others = self._spread_eigengrasps()
         a = np.asarray(like.pregrasp_amplitudes, dtype=np.float64)
-        if a.shape != (len(spec.eigengrasp_names),):
+        if a.shape != (len(self.spec.eigengrasp_names),):
             return every
         for i, spread in enumerate(spreads):
             if np.array_equal(spread[others], a[others]):
                 return [i]
         return every
 
+    def _spread_eigengrasps(self) -> list[int]:
+        """Indices of the eigengrasps other than the closing one (the spread's)."""
+        spec = self.spec
+        return [i for i in range(len(spec.eigengrasp_names)) if i != spec.close_eigengrasp]
+
     def _spreads(self) -> list[Float]:
         """Amplitude vectors of the pre-shapes to try (one per spread value)."""
         spec = self.spec
         base = spec.open_amplitudes()
-        others = [i for i in range(len(spec.eigengrasp_names)) if i != spec.close_eigengrasp]
+        others = self._spread_eigengrasps()
         if not others:
             return [base]
         out = []

@@ -448,17 +448,15 @@ class BatchClosing:
                 results[k] = "no contact"
                 continue
             contacts = self._contacts(b, j)
+            d = np.array([c[2] for c in contacts])  # pressing directions
+            nrm = np.array([c[1] for c in contacts])  # outward surface normals
             if len(contacts) < 2:
                 results[k] = "no contact"
             elif b.low[j]:
                 results[k] = "support"
-            elif not self.hand.opposes(
-                np.array([c[2] for c in contacts]), np.array([c[1] for c in contacts])
-            ):
+            elif not self.hand.opposes(d, nrm):
                 results[k] = "no opposition"
             else:
-                d = np.array([c[2] for c in contacts])
-                nrm = np.array([c[1] for c in contacts])
                 press = -np.einsum("ij,ij->i", d, nrm)
                 # More contacts first, then fingers that press straight into the surface.
                 results[k] = ((len(contacts), float(press.mean())), j, contacts)

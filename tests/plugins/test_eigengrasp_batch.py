@@ -96,7 +96,7 @@ def test_closing_like_a_grasp_keeps_its_spread_in_both_closings():
     cloud = _box_cloud((0.03, 0.02, 0.06), spacing_m=0.003)
     poses = _poses_around(cloud, 8, 1)
     grasps, _ = hand.close_many(cloud, poses, 0.0)
-    spread = [i for i in range(len(hand.spec.eigengrasp_names)) if i != hand.spec.close_eigengrasp]
+    spread = hand._spread_eigengrasps()
     first = hand._spreads()[0][spread]
     # A grasp at a spread other than the first, so "keeps" differs from "the first".
     others = [g for g in grasps if g is not None]
