@@ -214,8 +214,14 @@ def test_a_sweep_killed_midway_and_resumed_equals_an_uninterrupted_one(tmp_path)
 
 
 def _need(module: str, extra: str) -> None:
+    """Skip when the launcher's package is missing, or fail under ``tools/test.sh --slow``
+    (TASKGRASP_REQUIRE_EXTRAS=1), which installs it: there a skip would hide a broken
+    install."""
     if importlib.util.find_spec(module) is None:
-        pytest.skip(f"{module} is not installed: pip install 'taskgrasp[{extra}]'")
+        why = f"{module} is not installed: pip install 'taskgrasp[{extra}]'"
+        if os.environ.get("TASKGRASP_REQUIRE_EXTRAS") == "1":
+            pytest.fail(why)
+        pytest.skip(why)
 
 
 @pytest.mark.slow

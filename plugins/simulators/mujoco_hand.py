@@ -1,8 +1,9 @@
 """The Panda hand in MuJoCo: the one place of the MuJoCo backend that knows its two fingers.
 
 Model side, :func:`add_panda_fingers` (mimic equality, the width tendon and its force-limited
-position actuator) with :data:`FINGER_BODIES` and :data:`FINGER_TENDON`; run side,
-:class:`MujocoPandaFingers` (addresses, width command, force limit, finger-object contacts).
+position actuator, the servo's damping on the finger joints) with :data:`FINGER_BODIES` and
+:data:`FINGER_TENDON`; run side, :class:`MujocoPandaFingers` (addresses, width command, force
+limit, finger-object contacts).
 A hand mounted from a description (URDF, joints, eigengrasps, TCP, mount pose) replaces this
 module; the scene builder and the backend call only what is here.
 """
@@ -49,31 +50,70 @@ def add_panda_fingers(
     opening width q1 + q2 through a fixed tendon, so its force (clamped to the grip force)
     is the force each pad presses with. Its target may go :func:`squeeze_m` below zero: the
     grasp is force-controlled, as the Franka Hand's (see :class:`MujocoPandaFingers`).
+
+    The servo's damping ``kv_n_s_m`` (on the width) is passive damping on the two finger
+    joints, not the actuator's ``kv``. With the mimic
+    holding ``q1 = q2``, a width damping ``kv`` exerts ``-kv (v1 + v2) = -2 kv v`` on each
+    joint, so each joint gets ``2 kv`` on top of its own 2 N s/m.
+
+    Why: the actuator's ``kv`` acts through the width tendon, which spans two sibling joints,
+    and MuJoCo 4.2's implicit integrators no longer take that tendon's velocity derivative
+    (4.1 did): the ``kv`` was integrated explicitly, at ``kv dt / m`` far above 2 for a
+    finger's few grams, so the servo's force flipped between its limits every step and the
+    fingers chattered at 66.5 mm when commanded to 80 mm (a tendon damping instead of the
+    actuator's ``kv`` diverges outright). A saturated actuator's ``kv`` is dropped from the
+    derivative in both versions (its clamped force does not depend on velocity). Joint
+    damping is integrated implicitly in every case, and at rest the servo presses with the
+    same clamped force.
+    ``test_saturated_finger_servo_settles_without_chatter`` checks it.
     """
     for name in FINGER_JOINTS:
         joint = spec.joint(name)
         joint.armature = 0.01
-        joint.damping = [2.0, 0.0, 0.0]
+        joint.damping = [2.0 + 2.0 * kv_n_s_m, 0.0, 0.0]
         # The URDF's 20 N finger effort would cap the grip below GripperSpec.max_force_n;
         # the tendon actuator's force range is the grip limit instead.
         joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
-    eq = spec.add_equality(name="finger_mimic")
-    eq.type = mujoco.mjtEq.mjEQ_JOINT
-    eq.name1, eq.name2 = FINGER_JOINTS
-    data = np.zeros(len(eq.data))
-    data[1] = 1.0  # polycoef: q1 = 0 + 1 * q2
-    eq.data = data
-    eq.solref = [0.005, 1.0]
+    follower, leader = FINGER_JOINTS[1], FINGER_JOINTS[0]
+    mimic_equality(spec, mujoco, follower, leader, offset=0.0, multiplier=1.0)
     tendon = spec.add_tendon(name=FINGER_TENDON)
     for name in FINGER_JOINTS:
         tendon.wrap_joint(name, 1.0)
     act = spec.add_actuator(name=FINGER_ACTUATOR, target=FINGER_TENDON)
     act.trntype = mujoco.mjtTrn.mjTRN_TENDON
-    act.set_to_position(kp=kp_n_m, kv=kv_n_s_m)
+    act.set_to_position(kp=kp_n_m, kv=0.0)  # the damping is on the joints, above
     act.ctrlrange = [-squeeze_m(grip_force_n, kp_n_m), MAX_WIDTH_M]
     act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     act.forcerange = [-grip_force_n, grip_force_n]
     act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+
+
+def mimic_equality(
+    spec: Any, mujoco: Any, follower: str, leader: str, *, offset: float, multiplier: float
+) -> Any:
+    """The joint equality ``q_follower = offset + multiplier * q_leader`` (a URDF mimic), stiff
+    (``solref`` 5 ms): the one MuJoCo's URDF importer made from the ``<mimic>`` tag when there
+    is one (MuJoCo 4 imports mimics), else a new one. Stacking a second equality on the
+    same pair would make the constraint rank-deficient for nothing."""
+    eq = next(
+        (
+            e
+            for e in spec.equalities
+            if e.type == mujoco.mjtEq.mjEQ_JOINT and (e.name1, e.name2) == (follower, leader)
+        ),
+        None,
+    )
+    if eq is None:
+        eq = spec.add_equality(name=f"mimic_{follower}")
+        eq.type = mujoco.mjtEq.mjEQ_JOINT
+        eq.name1, eq.name2 = follower, leader
+    elif not eq.name:
+        eq.name = f"mimic_{follower}"
+    data = np.zeros(len(eq.data))
+    data[0], data[1] = offset, multiplier  # polycoef: q1 = a0 + a1 q2
+    eq.data = data
+    eq.solref = [0.005, 1.0]
+    return eq
 
 
 class MujocoPandaFingers:
@@ -186,13 +226,7 @@ def add_hand_servos(spec: Any, mujoco: Any, hand: GripperSpec) -> None:
         joint.damping = [0.05, 0.0, 0.0]
         joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
         if j.mimic is not None:
-            eq = spec.add_equality(name=f"mimic_{j.name}")
-            eq.type = mujoco.mjtEq.mjEQ_JOINT
-            eq.name1, eq.name2 = j.name, j.mimic
-            data = np.zeros(len(eq.data))
-            data[0], data[1] = j.offset, j.multiplier  # polycoef: q1 = a0 + a1 q2
-            eq.data = data
-            eq.solref = [0.005, 1.0]
+            mimic_equality(spec, mujoco, j.name, j.mimic, offset=j.offset, multiplier=j.multiplier)
             continue
         act = spec.add_actuator(name=f"act_{j.name}", target=j.name)
         act.trntype = mujoco.mjtTrn.mjTRN_JOINT

@@ -489,3 +489,32 @@ def test_part_textures_paint_the_part_and_reset_restores_it() -> None:
     assert [x is None for x in a] == [x is None for x in b_again]
     kinds = {random_texture(32, np.random.default_rng(s)).std() > 5 for s in range(20)}
     assert kinds == {True}
+
+
+def test_saturated_finger_servo_settles_without_chatter(backend: MujocoPandaBackend) -> None:
+    """A finger servo pushing at its force limit (the fingers driven from closed to fully open,
+    into their stops) comes to rest: no step-to-step flip of its force between the limits.
+
+    On MuJoCo 4.2 the servo's damping on the width tendon was integrated explicitly (the
+    tendon spans two sibling joints): the force flipped sign every step and the fingers
+    stopped at 66.5 mm of 80. The damping is on the finger joints now (add_panda_fingers)."""
+    import mujoco
+
+    backend.reset(box_scene(), seed=0)
+    m, d, f = backend._model, backend._data, backend._fingers
+    assert m.actuator_biasprm[f.act, 2] == 0.0, "the finger servo's kv is joint damping"
+    pairs = [{int(m.eq_obj1id[i]), int(m.eq_obj2id[i])} for i in range(m.neq)]
+    fingers = {m.joint(n).id for n in ("panda_finger_joint1", "panda_finger_joint2")}
+    assert pairs.count(fingers) == 1, "one mimic equality on the fingers"
+    d.qpos[f.qadr] = 0.0
+    d.qvel[:] = 0.0
+    f.command_width(d, 0.08)
+    forces, widths = [], []
+    for _ in range(500):  # 1 s
+        mujoco.mj_step(m, d)
+        forces.append(float(d.actuator_force[f.act]))
+        widths.append(f.width_m(d))
+    tail = np.array(forces[-50:])
+    assert abs(widths[-1] - 0.08) < 1e-3, widths[-1]
+    assert np.all(np.abs(np.diff(tail)) < 1.0), tail[:6]
+    assert np.all(np.diff(widths) > -1e-4), "the opening never backs off on its way out"
