@@ -463,11 +463,11 @@ def test_training_resumes_drops_rows_and_starts_from_a_model_file(tmp_path):
     data = _tiny_dataset(tmp_path / "d")
     kw = dict(TRAIN_NET, batch_size=2, val_every_iters=1000, checkpoint_every=2)
     tr.train([data], tmp_path / "run", iterations=2, **kw)
-    first = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    first = tr.load_checkpoint(tmp_path / "run" / "checkpoint.pt")
     assert first["iteration"] == 2
     # The same command with more iterations resumes from the checkpoint.
     tr.train([data], tmp_path / "run", iterations=4, **kw)
-    assert torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)["iteration"] == 4
+    assert tr.load_checkpoint(tmp_path / "run" / "checkpoint.pt")["iteration"] == 4
     # --drop leaves the brush rows of that directory out.
     summary, rows = tr.load_data([data], tr.parse_drop([f"{data}=brush"], [data]))
     assert set(rows["class_index"].tolist()) == {0}
@@ -503,3 +503,28 @@ def test_foreground_weight_counts_the_peak_pixels_more():
     other = [tgt.clone()]
     other[0][0, 1] = 5.0
     assert heatmap_loss(other, tgt, wgt, 9.0) == 0.0
+
+
+class _Payload:
+    """Stands for any pickled object: unpickling it would import and run this module's code."""
+
+    def __reduce__(self) -> tuple:
+        return (print, ("code from the checkpoint ran",))
+
+
+def test_a_checkpoint_holding_a_pickled_object_is_refused(tmp_path, capsys):
+    from taskgrasp_plugins.keypoints.hourglass import train as tr
+
+    bad = tmp_path / "checkpoint.pt"
+    torch.save({"model": {}, "optimizer": {}, "config": _Payload()}, bad)
+    with pytest.raises(InputError, match=r"checkpoint .*checkpoint\.pt: not a checkpoint of"):
+        tr.load_checkpoint(bad)
+    assert "code from the checkpoint ran" not in capsys.readouterr().out
+    # The same refusal when training resumes from it.
+    data = _tiny_dataset(tmp_path / "d")
+    run = tmp_path / "run"
+    run.mkdir()
+    bad.replace(run / "checkpoint.pt")
+    with pytest.raises(InputError, match="refused"):
+        tr.train([data], run, iterations=2, **dict(TRAIN_NET, batch_size=2))
+    assert "code from the checkpoint ran" not in capsys.readouterr().out

@@ -293,6 +293,34 @@ def heatmap_loss(
     return torch.stack([(p * wgt).sum() / wgt.sum() for p in per]).sum()
 
 
+def _plain(value: Any) -> Any:
+    """``value`` as JSON's plain types (numpy scalars and paths become numbers and strings),
+    which ``torch.load(weights_only=True)`` reads back."""
+    return json.loads(
+        json.dumps(value, default=lambda v: v.item() if hasattr(v, "item") else str(v))
+    )
+
+
+def load_checkpoint(path: Path, device: Any = "cpu") -> dict[str, Any]:
+    """A training checkpoint, read with ``weights_only=True``: tensors and plain data only, so
+    loading it cannot run code. A file holding any other object (a pickled class, a
+    checkpoint written before plain-data checkpoints) is refused with :class:`InputError`
+    naming it."""
+    try:
+        state = torch.load(path, map_location=device, weights_only=True)
+    except Exception as err:
+        raise InputError(
+            f"checkpoint {path}: not a checkpoint of tensors and plain data, refused (loading "
+            f"other objects could run code from the file; delete it to train afresh): {err}"
+        ) from err
+    missing = {"model", "optimizer", "torch_rng", "numpy_rng", "iteration", "config"} - set(
+        state if isinstance(state, dict) else ()
+    )
+    if missing:
+        raise InputError(f"checkpoint {path}: not a training checkpoint (lacks {sorted(missing)})")
+    return dict(state)
+
+
 def train(
     data_dirs: list[Path],
     run_dir: Path,
@@ -359,7 +387,7 @@ def train(
     it, seconds, metrics = 0, 0.0, {}
     ckpt = run_dir / "checkpoint.pt"
     if ckpt.exists():
-        state = torch.load(ckpt, map_location=device, weights_only=False)
+        state = load_checkpoint(ckpt, device)
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         gen.set_state(state["torch_rng"])
@@ -383,12 +411,13 @@ def train(
                 model=net.state_dict(),
                 optimizer=opt.state_dict(),
                 torch_rng=gen.get_state(),
-                numpy_rng=rng.bit_generator.state,
-                iteration=it,
-                seconds=seconds,
-                metrics=metrics,
-                config=cfg,
-                init=init_info,
+                # Plain data only (JSON's types): the checkpoint loads with weights_only=True.
+                numpy_rng=_plain(rng.bit_generator.state),
+                iteration=int(it),
+                seconds=float(seconds),
+                metrics=_plain(metrics),
+                config=_plain(cfg),
+                init=_plain(init_info),
             ),
             tmp,
         )
