@@ -20,10 +20,11 @@ runs it in one worker process instead.)
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from hydra.core.utils import JobReturn, JobStatus
 
@@ -290,7 +291,7 @@ class RayLauncher(_RayBase or object):  # type: ignore[misc]
                     Singleton.get_state(),
                 )
             )
-        getters = [lambda r=r: ray.get(r) for r in refs]
+        getters: list[Callable[[], JobReturn]] = [functools.partial(_ray_result, r) for r in refs]
         return gather(
             getters, job_overrides, initial_job_idx, sweep_dir, (ray.exceptions.RayError,)
         )
@@ -363,10 +364,26 @@ class _SubmititGather:
                 (list(overrides), "hydra.sweep.dir", num, f"job_id_for_{num}",
                  Singleton.get_state())
             )  # fmt: skip
-        jobs = executor.map_array(self, *zip(*params, strict=True))
-        getters = [lambda j=j: j.results()[0] for j in jobs]
+        # submitit calls this launcher (pickled) once per job; its stubs want a function.
+        run: Callable[..., Any] = cast(Callable[..., Any], self)
+        jobs: list[Any] = executor.map_array(run, *zip(*params, strict=True))
+        getters: list[Callable[[], JobReturn]] = [functools.partial(_first_result, j) for j in jobs]
         errors = (submitit.core.utils.FailedJobError, submitit.core.utils.UncompletedJobError)
         return gather(getters, job_overrides, initial_job_idx, sweep_dir, errors)
+
+
+def _ray_result(ref: Any) -> JobReturn:
+    """The JobReturn a Ray task returned (waits for it)."""
+    import ray
+
+    result: JobReturn = ray.get(ref)
+    return result
+
+
+def _first_result(job: Any) -> JobReturn:
+    """The JobReturn of a finished submitit job (each job runs one trial)."""
+    result: JobReturn = job.results()[0]
+    return result
 
 
 def _need_submitit() -> None:
