@@ -111,22 +111,34 @@ def test_repair_closes_a_hole_and_tracks_faces(tmp_path):
     m = _bar()
     V, F = np.asarray(m.vertices), np.asarray(m.faces)[1:]  # one triangle missing
     rep = mesh_io.repair_watertight(V, F)
-    assert "closed 1 boundary loop" in rep.note
-    assert len(rep.faces) == 11 + 3  # the triangle's hole filled by a fan of three
+    assert rep.closed and "closed the holes of 1 component(s) with trimesh's fans" in rep.note
+    assert len(rep.faces) == 12  # the 3-edge hole filled by one triangle
     assert np.allclose(trimesh.Trimesh(rep.vertices, rep.faces).volume, np.prod(BAR))
-    assert set(rep.face_source[:11]) == set(range(11))
-    assert np.all(rep.face_source[11:] < 11)  # fill triangles take a neighbour
+    assert sorted(rep.face_source[:11]) == list(range(11))  # the input's triangles, in order
+    # the fill takes the input triangle whose centroid is nearest to its own
+    fill = rep.vertices[rep.faces[11]].mean(0)
+    nearest = int(np.argmin(np.linalg.norm(V[F].mean(1) - fill, axis=1)))
+    assert rep.face_source[11] == nearest
 
 
-def test_repair_flips_inward_faces_and_rejects_non_manifold():
+def test_repair_flips_inward_faces_and_splits_a_shared_edge():
     m = _bar()
     rep = mesh_io.repair_watertight(np.asarray(m.vertices), np.asarray(m.faces)[:, ::-1])
-    assert "flipped" in rep.note
+    assert "flipped 1 inside-out component(s)" in rep.note
+    assert trimesh.Trimesh(rep.vertices, rep.faces).volume == pytest.approx(np.prod(BAR))
+    # two tetrahedra sharing the edge 0-1: four triangles on one edge, once a ConfigError
     tet = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
     V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, -1, 0], [0, 0, -1.0]])
-    tet2 = np.array([[0, 1, 4], [0, 5, 1], [0, 4, 5], [1, 5, 4]])  # shares edge 0-1
-    with pytest.raises(ConfigError, match="x.stl: not watertight after repair"):
-        mesh_io.repair_watertight(V, np.concatenate([tet, tet2]), Path("x.stl"))
+    tet2 = np.array([[0, 1, 4], [0, 5, 1], [0, 4, 5], [1, 5, 4]])
+    rep = mesh_io.repair_watertight(V, np.concatenate([tet, tet2]), Path("x.stl"))
+    assert rep.closed and mesh_io._edge_problems(rep.faces) == (0, 0)
+    assert mesh_io._signed_volume(rep.vertices, rep.faces) == pytest.approx(2 / 6)
+
+
+def test_a_sheet_that_cannot_be_closed_is_a_config_error_naming_it():
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.0]])
+    with pytest.raises(ConfigError, match=r"x\.stl: cannot be closed: 1 component"):
+        mesh_io.repair_watertight(V, np.array([[0, 1, 2], [0, 2, 3]]), Path("x.stl"))
 
 
 def test_groups_and_materials_are_named(tmp_path):
