@@ -44,9 +44,18 @@ class PartMoments:
 
 
 def part_moments(
-    V: Float, F: Int, face_parts: Int, n_parts: int, cells: int = GRID_CELLS
+    V: Float,
+    F: Int,
+    face_parts: Int,
+    n_parts: int,
+    cells: int = GRID_CELLS,
+    surface: tuple[Float, Int] | None = None,
 ) -> PartMoments:
-    """Grid integration of each part's moments over the closed mesh (V, F) (module doc)."""
+    """Grid integration of each part's moments over the closed mesh (V, F) (module doc).
+
+    ``face_parts`` labels the triangles of ``F``, or of ``surface`` when given: the labelled
+    surface (V_s, F_s) whose nearest triangle gives a cell its part, for a mesh that cannot
+    be closed and whose solid (V, F) is a stand-in (its convex hull or pieces)."""
     import open3d as o3d
 
     V = np.asarray(V, dtype=np.float64)
@@ -71,6 +80,12 @@ def part_moments(
     out_f = np.zeros((n_parts, 3))
     out_s = np.zeros((n_parts, 3, 3))
     if len(pts):
+        if surface is not None:
+            scene = o3d.t.geometry.RaycastingScene()
+            scene.add_triangles(
+                o3d.core.Tensor(np.asarray(surface[0], np.float32)),
+                o3d.core.Tensor(np.asarray(surface[1], np.uint32)),
+            )
         prim = scene.compute_closest_points(o3d.core.Tensor(pts.astype(np.float32)))
         part = face_parts[prim["primitive_ids"].numpy().astype(np.int64)]
         dv = h**3

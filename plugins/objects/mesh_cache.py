@@ -37,7 +37,7 @@ from taskgrasp_core.validation import Range, check_fields
 
 log = logging.getLogger(__name__)
 Float = NDArray[np.float64]
-VERSION = 2  # bump when a cached computation or its layout changes
+VERSION = 3  # bump when a cached computation or its layout changes (3: library repair)
 ENV_VAR = "TASKGRASP_CACHE_DIR"
 
 

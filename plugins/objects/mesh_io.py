@@ -106,7 +106,10 @@ def read_mesh(path: str | Path) -> RawMesh:
     if fmt == "obj":
         kwargs.update(split_objects=True, split_groups=True, maintain_order=True)
     try:
-        scene = trimesh.load(str(path), file_type=fmt, **kwargs)
+        with warnings.catch_warnings():
+            # trimesh's texture code warns on NaN UVs (pybullet_data's OBJs): not geometry
+            warnings.simplefilter("ignore", RuntimeWarning)
+            scene = trimesh.load(str(path), file_type=fmt, **kwargs)
     except Exception as exc:  # trimesh raises anything from struct.error to KeyError
         raise _fail(path, f"cannot be read as {fmt.upper()}: {type(exc).__name__}: {exc}") from exc
     verts: list[Float] = []

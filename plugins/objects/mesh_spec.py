@@ -307,17 +307,26 @@ class _Files:
         return mesh_io.RawMesh(path, a["vertices"], a["faces"], _groups(a))
 
     def repaired(self, path: Path) -> dict[str, NDArray[Any]]:
-        """The repaired mesh (``vertices``, ``faces``, ``face_source``, ``note``), the file's
-        groups (``group_names``, ``group_sizes``) and its triangle count ``n_raw_faces``."""
+        """The repaired mesh (``vertices``, ``faces``, ``face_source``, ``note``; ``closed``
+        and ``defects``: whether it could be closed, what is left when not, and then
+        ``hull_vertices``/``hull_faces``, its convex hull), the file's groups
+        (``group_names``, ``group_sizes``) and its triangle count ``n_raw_faces``."""
 
         def compute() -> dict[str, NDArray[Any]]:
             raw = self.raw(path)
-            rep = mesh_io.repair_watertight(raw.vertices, raw.faces, path)
+            rep = mesh_io.repair_mesh(raw.vertices, raw.faces, path)
+            hull: dict[str, NDArray[Any]] = {}
+            if not rep.closed:
+                Vh, Fh = mesh_io.convex_solid(rep.vertices, path, rep.defects)
+                hull = {"hull_vertices": Vh, "hull_faces": Fh}
             return {
+                **hull,
                 "vertices": rep.vertices,
                 "faces": rep.faces,
                 "face_source": rep.face_source,
                 "note": np.asarray(rep.note),
+                "closed": np.asarray(rep.closed),
+                "defects": np.asarray(rep.defects),
                 "group_names": np.asarray(repr([list(g.names) for g in raw.groups])),
                 "group_sizes": np.asarray([len(g.faces) for g in raw.groups], dtype=np.int64),
                 "n_raw_faces": np.asarray(len(raw.faces)),
@@ -347,6 +356,9 @@ class _Files:
                 from taskgrasp_plugins.objects.slices import slice_hulls
 
                 a = self.repaired(path)
+                if not bool(a["closed"]):  # cuts need a closed solid: the hull instead
+                    hull = a["hull_vertices"]
+                    return {"points": hull, "sizes": np.asarray([len(hull)])}
                 hulls = slice_hulls(a["vertices"], a["faces"], cfg.slices, what)
                 sizes = np.asarray([len(h) for h in hulls])
                 return {"points": np.concatenate(hulls), "sizes": sizes}
@@ -497,28 +509,19 @@ def _point_triangle_distance(P: Float, tri: Float) -> Float:
     return out
 
 
-def _cross2(u: Float, v: Float) -> Float:
-    return u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+def _inside(P: Float, V: Float, F: Int) -> NDArray[np.bool_]:
+    """(N,) whether each point lies inside the closed mesh (V, F): Open3D's occupancy, the
+    majority of three ray parities. One ray straight up once counted a keypoint on a
+    mesh's symmetry plane (a jug's handle, y = 0) as outside: its ray ran along the edges
+    there, and crossing two triangles at their shared edge counts twice."""
+    import open3d as o3d
 
-
-def _inside(P: Float, tri: Float) -> NDArray[np.bool_]:
-    """(N,) whether each point lies inside the closed mesh: parity of the crossings of a ray
-    up +z, tested only against the triangles whose footprint holds the point."""
-    lo, hi = tri[:, :, :2].min(1), tri[:, :, :2].max(1)
-    out = np.zeros(len(P), dtype=bool)
-    for i, p in enumerate(P):
-        t = tri[np.all((lo <= p[:2]) & (hi >= p[:2]), axis=1)]
-        if not len(t):
-            continue
-        a, b, c = t[:, 0] - p, t[:, 1] - p, t[:, 2] - p
-        # barycentric test of the origin in the triangles' xy projection
-        w0, w1, w2 = _cross2(b, c), _cross2(c, a), _cross2(a, b)
-        area = w0 + w1 + w2
-        ok = (np.abs(area) > 1e-300) & (np.sign(w0) == np.sign(area)) & (
-            np.sign(w1) == np.sign(area)) & (np.sign(w2) == np.sign(area))  # fmt: skip
-        z = (w0 * a[:, 2] + w1 * b[:, 2] + w2 * c[:, 2]) / np.where(ok, area, 1.0)
-        out[i] = int(np.count_nonzero(ok & (z > 0))) % 2 == 1
-    return out
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(np.asarray(V, np.float32)), o3d.core.Tensor(np.asarray(F, np.uint32))
+    )
+    occ = scene.compute_occupancy(o3d.core.Tensor(np.asarray(P, np.float32)), nsamples=3)
+    return occ.numpy() > 0.5
 
 
 def _warnings(
@@ -632,15 +635,19 @@ def load(spec: str | os.PathLike[str], scale: float = 1.0, instance: str = "") -
         raise err(f"mesh: {exc}") from None
     V0, F0, src = a["vertices"], a["faces"], a["face_source"]
     note = str(a["note"])
+    closed = bool(a["closed"])
+    # The solid that carries mass and decides inside/outside: the repaired mesh, or for a
+    # mesh that cannot be closed its convex hull (then, below, the union of its collision
+    # pieces); V0, F0 stay the surface that is rendered, labelled and touched.
+    Vs, Fs = (V0, F0) if closed else (a["hull_vertices"], a["hull_faces"])
     # Size, volume and keypoints are checked here, before the collision step: V-HACD on a
     # mesh in the wrong units or a flat sheet is what runs for minutes.
-    check_geometry(cfg, V0, F0)
+    check_geometry(cfg, Vs, Fs)
     kp_mesh = np.array([cfg.keypoints[k] for k in mod.KEYPOINT_NAMES])
 
     def off_surface() -> dict[str, NDArray[Any]]:
-        tri = V0[F0]
-        d = _point_triangle_distance(kp_mesh, tri)
-        return {"outside": np.where(_inside(kp_mesh, tri), 0.0, d)}
+        d = _point_triangle_distance(kp_mesh, V0[F0])
+        return {"outside": np.where(_inside(kp_mesh, Vs, Fs), 0.0, d)}
 
     key = mesh_cache.cache_key("keypoints", files.digest(cfg.mesh), mesh_io.MERGE_TOL, kp_mesh)
     kp_off_mesh = mesh_cache.cached(folder, key, off_surface)["outside"]
@@ -659,24 +666,38 @@ def load(spec: str | os.PathLike[str], scale: float = 1.0, instance: str = "") -
         raise err(f"collision_mesh: {exc}") from None
     if not hulls:
         raise err(f"collision ({cfg.collision}): no convex piece with volume")
+    fallback = ""
+    if not closed:
+        try:
+            Vs, Fs = mesh_io.convex_union(hulls, cfg.mesh, str(a["defects"]))
+        except ConfigError as exc:
+            raise err(f"mesh: {exc}") from None
+        how = "one convex hull" if cfg.collision == "slices" else f"collision: {cfg.collision}"
+        fallback = (
+            f"mesh {cfg.mesh}: {a['defects']}; its mass, centre of mass "
+            f"and inertia come from the union of its {len(hulls)} convex collision piece(s) "
+            f"({how}), {abs(mg.signed_volume(Vs, Fs)) * (cfg.units_m * cfg.scale) ** 3:.4g} m^3"
+        )
 
     # Mass first, in the "in" frame (file points x metres-per-unit, up axis turned to z; no
     # pose, no user scale): densities are the object's own, and pose_offset: auto needs the COM.
     s0 = cfg.units_m * cfg.scale
     R_up = up_rotation(cfg.up_axis)
-    V_in = (V0 * s0) @ R_up.T
-    exact_in = mg.mesh_moments(V_in, F0)
+    V_in = (Vs * s0) @ R_up.T
+    exact_in = mg.mesh_moments(V_in, Fs)
     vol_in = exact_in[0]
     moments = None
     if cfg.part_density or cfg.part_mass:
 
         def compute() -> dict[str, NDArray[Any]]:
-            m = mass_model.part_moments(V0, F0, labels, len(names))
+            surface = None if closed else (V0, F0)
+            m = mass_model.part_moments(Vs, Fs, labels, len(names), surface=surface)
             return {"volume": m.volume, "first": m.first, "second": m.second}
 
         key = mesh_cache.cache_key(
-            "moments", files.digest(cfg.mesh), mesh_io.MERGE_TOL, labels, mass_model.GRID_CELLS
-        )
+            "moments", files.digest(cfg.mesh), mesh_io.MERGE_TOL, labels, mass_model.GRID_CELLS,
+            Vs,
+        )  # fmt: skip
         mm = mesh_cache.cached(folder, key, compute)
         m = _transform_moments(
             mass_model.PartMoments(mm["volume"], mm["first"], mm["second"]), s0, R_up, np.zeros(3)
@@ -685,11 +706,11 @@ def load(spec: str | os.PathLike[str], scale: float = 1.0, instance: str = "") -
         moments = mass_model.PartMoments(k * m.volume, k * m.first, k * m.second)
     rho = _densities(cfg, None if moments is None else moments.volume, vol_in)
     com_in = None if cfg.com is None else (cfg.com * s0) @ R_up.T
-    mp = mass_model.mass_properties(V_in, F0, moments, names, rho, com_in, exact_in)
+    mp = mass_model.mass_properties(V_in, Fs, moments, names, rho, com_in, exact_in)
 
     # T_obj_mesh = lift o user scale o pose o up axis o units
     if cfg.pose_auto:
-        T_pose = auto_pose(cfg, V0, F0, mp.com)
+        T_pose = auto_pose(cfg, Vs, Fs, mp.com)
     else:
         T_pose = np.eye(4)
         T_pose[:3, :3] = regions.rpy_matrix(cfg.rpy)
@@ -728,6 +749,8 @@ def load(spec: str | os.PathLike[str], scale: float = 1.0, instance: str = "") -
     )
     kp_off = kp_off_mesh * s  # keypoints off the surface, metres
     warnings = _warnings(cfg, model, dict(lab.caught), note, kp_off)
+    if fallback:
+        warnings.insert(0, fallback)
     T = np.eye(4)
     T[:3, :3] = s * R
     T[:3, 3] = t
