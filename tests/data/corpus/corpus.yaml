@@ -63,10 +63,10 @@ meshes:
   kuka_link_7:
     file: pybullet/kuka_link_7.stl
     source: pybullet_data kuka_iiwa/meshes/link_7.stl
-    defect: 3 pieces, 39 holes (272 open edges); one piece is an open flange that MeshFix cannot close
+    defect: 3 pieces, 39 holes (272 open edges); MeshFix cannot close one piece, trimesh's fans do
     reference: null
     spec: null
-    expect: fallback
+    expect: closed
   husky_bumper:
     file: pybullet/husky_bumper.stl
     source: pybullet_data husky/meshes/bumper.stl
@@ -151,7 +151,7 @@ meshes:
     reference: null
     spec: null
     expect: error
-    error: "cannot be closed, and its convex hull encloses no volume"
+    error: "cannot be closed: 1 component.*16 open edge.*its convex hull encloses no volume"
   # ---- modelled by hand (tools/make_corpus.py, manifold3d CSG) ----------------------------
   ladle:
     file: modelled/ladle.stl
