@@ -10,12 +10,14 @@ returns them and does what its documentation recommends for making a closed soli
   ``repair.fix_normals`` (winding and inversion per body), ``repair.fill_holes(use_fan=True)``;
 * ``open3d``: remove duplicated vertices and triangles, degenerate triangles, non-manifold
   edges; the tensor API's ``fill_holes`` (VTK); ``orient_triangles``; outward by volume;
-* ``pymeshfix``: ``MeshFix(V, F).repair(remove_smallest_components=False)`` on the whole mesh
-  (vertices merged first: MeshFix takes an STL's unmerged triangles for 1,000 pieces);
+* ``pymeshfix`` (when importable; it is not a dependency: GPL-3, install it beside, e.g.
+  ``pip install --target /tmp/pmf pymeshfix`` and ``PYTHONPATH=/tmp/pmf``):
+  ``MeshFix(V, F).repair(remove_smallest_components=False)`` on the whole mesh (vertices merged
+  first: MeshFix takes an STL's unmerged triangles for 1,000 pieces);
 * ``manifold3d``: ``Mesh64.merge()`` and ``Manifold(mesh)`` (it repairs nothing; it takes a
   closed 2-manifold or refuses);
-* ``taskgrasp``: ``mesh_io.repair_mesh`` of this checkout (trimesh's winding, pymeshfix per
-  component, manifold3d's union of overlapping bodies);
+* ``taskgrasp``: ``mesh_io.repair_mesh`` of this checkout (per piece joined through
+  2-manifold edges trimesh's winding and fans, manifold3d's union of overlapping bodies);
 * ``baseline`` (with ``--baseline COMMIT``): ``mesh_io.repair_watertight`` as it was at that
   commit (``git show``), e.g. the hand-written repair this one replaced.
 
@@ -180,8 +182,14 @@ def main(argv: list[str] | None = None) -> int:
     cands: dict[str, Callable[[np.ndarray, np.ndarray], Arrays]] = {}
     if args.baseline:
         cands[f"baseline {args.baseline[:7]}"] = baseline(args.baseline)
-    cands.update(trimesh=r_trimesh, open3d=r_open3d, pymeshfix=r_pymeshfix,
-                 manifold3d=r_manifold3d, taskgrasp=r_taskgrasp)  # fmt: skip
+    cands.update(trimesh=r_trimesh, open3d=r_open3d)
+    try:
+        import pymeshfix  # noqa: F401
+
+        cands["pymeshfix"] = r_pymeshfix
+    except ImportError:
+        print("(pymeshfix not importable: its column left out)", file=sys.stderr)
+    cands.update(manifold3d=r_manifold3d, taskgrasp=r_taskgrasp)
     corpus = yaml.safe_load((CORPUS / "corpus.yaml").read_text())["meshes"]
 
     def raw_of(p: Path) -> Arrays:

@@ -11,11 +11,10 @@ Face order is kept: the triangles of a file are numbered in the order the file l
 files can refer to them; :func:`repair_mesh` reports for every output triangle the input
 triangle it came from (``face_source``).
 
-Repair (:func:`repair_mesh`) is done by libraries, not here: trimesh (winding, fans over
-holes), pymeshfix (holes whose rims touch, edges shared by three or more triangles) and
-manifold3d (uniting overlapping bodies); a mesh none of them closes comes back marked open,
-and :func:`read_solid` (or a spec's ``mesh_spec.load``) lets a convex stand-in carry its
-mass and collision, with a warning.
+Repair (:func:`repair_mesh`) is done by libraries, not here: trimesh (components, winding,
+fans over holes) and manifold3d (uniting overlapping bodies); a mesh they cannot close comes
+back marked open, and :func:`read_solid` (or a spec's ``mesh_spec.load``) lets a convex
+stand-in carry its mass and collision, with a warning.
 """
 
 from __future__ import annotations
@@ -176,12 +175,13 @@ def file_digest(path: Path) -> str:
 # --------------------------------------------------------------------------------------------
 #
 # Libraries, each for what it does well (benchmarks/bench_mesh_repair.py measures them on the
-# corpus of tests/data/corpus; docs/objects.md, "Mesh repair", has the table): trimesh makes a
-# component's winding consistent without touching its triangles; pymeshfix (MeshFix) closes
-# what that leaves open, cutting edges shared by three or more triangles and filling holes
-# whatever their rims look like; manifold3d unites closed components that overlap, so a CAD
-# export of separate bodies gets the volume of the solid, not the sum of the bodies. The code
-# here only splits the mesh into components, hands each to them and keeps ``face_source``.
+# corpus of tests/data/corpus; docs/objects.md, "Mesh repair", has the table): trimesh splits
+# the mesh into pieces joined through 2-manifold edges (a fin or a second body glued along an
+# edge falls off), makes a piece's winding consistent and fans its holes, without touching
+# its triangles; manifold3d unites closed pieces that overlap, so a CAD export of separate
+# bodies gets the volume of the solid, not the sum of the bodies. The code here only hands
+# each piece to them and keeps ``face_source``. (pymeshfix closes one corpus file more but is
+# GPL-3, and on a whole mesh cuts overlapping bodies away; the docs give the numbers.)
 
 STRAY_AREA_FRACTION = 0.01  # an open component with less of the surface than this is debris
 
@@ -259,8 +259,11 @@ def _clean(V: Float, F: Int) -> tuple[Float, Int, Int, int, int]:
 
 
 def _components(F: Int) -> list[Int]:
-    """Triangle indices of each edge-connected component (triangles touching only at a
-    vertex fall apart, so holes whose rims touch there are each one hole)."""
+    """Triangle indices of each component connected through 2-manifold edges (trimesh's
+    face adjacency pairs two triangles only across an edge that no third one shares):
+    triangles touching only at a vertex, or only along an edge that three or more share (a
+    stray fin, two bodies glued along an edge), fall apart, so each piece is closed or
+    filled on its own."""
     import trimesh
 
     labels = trimesh.graph.connected_component_labels(
@@ -289,26 +292,13 @@ def _fill_fans(V: Float, F: Int) -> tuple[Float, Int]:
     return np.asarray(tm.vertices, np.float64), np.asarray(tm.faces, np.int64)
 
 
-def _meshfix(V: Float, F: Int) -> tuple[Float, Int]:
-    """pymeshfix's repair of one component: fill every hole, cut singular edges, remove
-    self-intersections. Empty arrays when MeshFix gives up."""
-    import pymeshfix
-
-    try:
-        fix = pymeshfix.MeshFix(np.ascontiguousarray(V), np.ascontiguousarray(F, np.int32))
-        fix.repair(joincomp=False, remove_smallest_components=False)
-        return np.asarray(fix.points, np.float64), np.asarray(fix.faces, np.int64)
-    except Exception:  # MeshFix raises RuntimeError and ValueError on hopeless input
-        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
-
-
 def _track(V_in: Float, F_in: Int, src_in: Int, V_out: Float, F_out: Int) -> tuple[Float, Int, int]:
-    """Map a rebuilt component back onto its input: an output vertex within 1e-5 of the size
-    of an input vertex (MeshFix nudges vertices by ~1e-6 of the size while it cleans) is put
-    back on it, so the triangles it did not change keep the input's geometry exactly; an
-    output triangle on three such vertices that an input triangle also uses takes that
-    triangle's source, any other (a hole's fill) the source of the input triangle nearest to
-    it (centroids). Returns the vertices, the sources and how many triangles were new."""
+    """Map a rebuilt component back onto its input, whatever order the library returned it
+    in: an output vertex within 1e-5 of the size of an input vertex is put back on it (a
+    library that nudges vertices leaves the triangles it did not change exactly as the file
+    has them); an output triangle on three such vertices that an input triangle also uses
+    takes that triangle's source, any other (a hole's fill) the source of the input triangle
+    nearest to it (centroids). Returns the vertices, the sources and how many were new."""
     from scipy.spatial import cKDTree
 
     tol = 1e-5 * max(float(np.ptp(V_in, axis=0).max()), 1e-300)
@@ -375,8 +365,8 @@ def _inside_box(inner: Float, outer: Float) -> bool:
 def repair_mesh(V: Float, F: Int, path: Path | None = None) -> RepairedMesh:
     """Repair a triangle soup into a closed solid as far as the libraries can (module
     comment above): merge duplicate vertices, drop degenerate and repeated triangles, then
-    per edge-connected component make the winding consistent (trimesh), close what is still
-    open (pymeshfix), turn it outward; drop open debris (components with less than
+    per component joined through 2-manifold edges make the winding consistent and fan the
+    holes (trimesh), turn it outward; drop open debris (components with less than
     ``STRAY_AREA_FRACTION`` of the surface, when a closed one remains); unite overlapping
     components (manifold3d).
 
@@ -405,8 +395,7 @@ def repair_mesh(V: Float, F: Int, path: Path | None = None) -> RepairedMesh:
 
     parts: list[tuple[Float, Int, Int]] = []  # closed components: local V, F, source
     open_parts: list[tuple[Float, Int, Int]] = []
-    wound = flipped = 0
-    fans, meshfix = [0, 0], [0, 0]  # components closed, triangles added
+    wound = filled = added = flipped = 0
     for idx in components:
         used, local = np.unique(F[idx], return_inverse=True)
         Vc, Fc, sc = V[used], local.reshape(-1, 3).astype(np.int64), src[idx]
@@ -415,19 +404,13 @@ def repair_mesh(V: Float, F: Int, path: Path | None = None) -> RepairedMesh:
             if _is_closed(Fw):
                 Fc, wound = Fw, wound + 1
             else:
-                # fans first: they keep every input triangle; MeshFix where fans cannot close
-                # (edges shared by three triangles, rims touching themselves)
                 P, Q = _fill_fans(Vc, Fw)
-                by = fans
-                if not _is_closed(Q):
-                    P, Q = _meshfix(Vc, Fw)
-                    by = meshfix
                 if not _is_closed(Q) or abs(_signed_volume(P, Q)) <= 0:
                     open_parts.append((Vc, Fw, sc))
                     continue
                 P, sc, n_new = _track(Vc, Fw, sc, P, Q)
                 Vc, Fc = P, Q
-                by[0], by[1] = by[0] + 1, by[1] + n_new
+                filled, added = filled + 1, added + n_new
         parts.append((Vc, Fc, sc))
     # Outward: a component wound inward is flipped unless it sits inside another one's box
     # (a cavity, such as the inner wall of a hollow ball).
@@ -442,10 +425,9 @@ def repair_mesh(V: Float, F: Int, path: Path | None = None) -> RepairedMesh:
             flipped += 1
     if wound:
         notes.append(f"made the winding consistent in {wound} component(s)")
-    for (n_c, n_t), how in ((fans, "trimesh's fans"), (meshfix, "pymeshfix")):
-        if n_c:
-            notes.append(f"closed the holes of {n_c} component(s) with {how} ({n_t} "
-                         "triangle(s) added, labelled as the nearest input triangle)")  # fmt: skip
+    if filled:
+        notes.append(f"closed the holes of {filled} component(s) with trimesh's fans ({added} "
+                     "triangle(s) added, labelled as the nearest input triangle)")  # fmt: skip
     if flipped:
         notes.append(f"flipped {flipped} inside-out component(s) to point outward")
     total_area = _area(V, F)
@@ -470,8 +452,8 @@ def repair_mesh(V: Float, F: Int, path: Path | None = None) -> RepairedMesh:
     so = np.concatenate([p[2] for p in everything])
     if open_parts:
         n_open, n_dup = _edge_problems(np.concatenate([p[1] for p in open_parts]))
-        defects = (f"cannot be closed: {len(open_parts)} component(s) that neither trimesh "
-                   f"nor pymeshfix closes, with {n_open} open edge(s) and {n_dup} edge(s) "
+        defects = (f"cannot be closed: {len(open_parts)} component(s) that trimesh's fans "
+                   f"do not close, with {n_open} open edge(s) and {n_dup} edge(s) "
                    "used twice in one direction (shared by more than two triangles or wound "
                    "both ways)")  # fmt: skip
         return RepairedMesh(Vo, np.ascontiguousarray(Fo), so, "; ".join(notes), False, defects)

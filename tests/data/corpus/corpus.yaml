@@ -8,7 +8,7 @@
 #   spec       a spec under specs/ that loads it as an object of a class, or null
 #   expect     closed: repaired into a closed solid; fallback: cannot be closed, loads with
 #              its convex hull standing in for mass and collision (a warning); error: a
-#              ConfigError whose message contains `error`
+#              ConfigError whose message matches the regular expression `error`
 meshes:
   # ---- shipped in pybullet_data (copied as they are) --------------------------------------
   mug:
@@ -42,10 +42,10 @@ meshes:
   l_finger:
     file: pybullet/l_finger.stl
     source: pybullet_data l_finger.stl
-    defect: unmerged STL; holes whose rims touch at a vertex
+    defect: unmerged STL; a hole whose rim touches itself at a vertex (trimesh's fans cannot close it)
     reference: null
     spec: null
-    expect: closed
+    expect: fallback
   l_finger_tip:
     file: pybullet/l_finger_tip.stl
     source: pybullet_data l_finger_tip.stl
@@ -63,7 +63,7 @@ meshes:
   kuka_link_7:
     file: pybullet/kuka_link_7.stl
     source: pybullet_data kuka_iiwa/meshes/link_7.stl
-    defect: 3 pieces, 39 holes (272 open edges); MeshFix cannot close one piece, trimesh's fans do
+    defect: 3 pieces, 39 holes (272 open edges)
     reference: null
     spec: null
     expect: closed
@@ -248,7 +248,7 @@ meshes:
   hammer_100k:
     file: generated
     source: tools/make_corpus.py subdivided_hammer() from plugins/objects/specs/hammer_scan.stl
-    defect: 116,288 triangles (the scan subdivided three times)
+    defect: 116,224 triangles (the scan subdivided three times)
     reference: ../../../plugins/objects/specs/hammer_scan.stl
     spec: null
     expect: closed
