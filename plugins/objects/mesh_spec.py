@@ -26,9 +26,11 @@ Spec keys (paths are relative to the spec file; ``pybullet_data://`` resolves to
             min_volume_per_hull: 0.00001, timeout_s: 120}
     cache_dir: ~/.cache/taskgrasp   # or off; default $TASKGRASP_CACHE_DIR, XDG cache
 
-The mesh is read and repaired into a closed solid (``mesh_io.repair_watertight``); the
-repaired mesh, the V-HACD pieces and the per-part volume moments are cached on disk
-(``mesh_cache``). The object is shifted so its lowest point is at z = 0.
+The mesh is read and repaired into a closed solid (``mesh_io.repair_mesh``); a mesh that
+cannot be closed loads with the union of its convex collision pieces standing in for its
+mass, centre of mass and inertia, and a warning naming the file and the defect. The repaired
+mesh, the V-HACD pieces and the per-part volume moments are cached on disk (``mesh_cache``).
+The object is shifted so its lowest point is at z = 0.
 """
 
 from __future__ import annotations
