@@ -337,9 +337,10 @@ def _merged(V: Float, F: Int) -> tuple[Float, Int]:
 
 def hammer_open_rims() -> tuple[Float, Int]:
     """The hammer scan with a hole in the handle whose rim carries a flap: the triangles
-    within 8 mm of a point on the handle removed, and a triangle hung on an interior edge next
-    to the hole (that edge is shared by three triangles, so the hole's boundary is a chain
-    that does not close into a loop: the old repair's KeyError)."""
+    within 8 mm of a point on the handle removed (the hole's rim touches itself at a vertex)
+    and a triangle hung on an interior edge next to it (that edge is shared by three
+    triangles; the flap's free edges are a boundary chain that closes into no loop). The
+    hand-written repair refused it ("vertex 248 starts two open edges")."""
     V, F = _merged(*_read("hammer_scan.stl"))
     c = np.array([80.0, -40.0, 14.0])
     cent = V[F].mean(1)
