@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from taskgrasp_core.errors import CaptureError, InputError
-from taskgrasp_core.sensor import DepthNoiseModel, depth_variance_m2, incidence_angles
+from taskgrasp_core.sensor import DepthNoiseModel, depth_variance_of_image
 from taskgrasp_core.types import (
     CameraIntrinsics,
     CameraSpec,
@@ -318,8 +318,9 @@ def load_capture(path: str | os.PathLike[str]) -> Capture:
             var = (s_raw.astype(np.float64) * std_scale) ** 2
             std_given.append(True)
         else:
-            theta = incidence_angles(depth, intr.fx_px, intr.fy_px, intr.cx_px, intr.cy_px)
-            var = depth_variance_m2(depth, theta, sensor)  # eqs. 7-9
+            var = depth_variance_of_image(  # eqs. 7-9 on the measured depth
+                depth, intr.fx_px, intr.fy_px, intr.cx_px, intr.cy_px, sensor
+            )
             std_given.append(False)
         var = np.where(depth > 0, var, 0.0)
         rgb = np.ascontiguousarray(cv2.cvtColor(color, cv2.COLOR_BGR2RGB), dtype=np.uint8)

@@ -36,6 +36,10 @@ class DepthNoiseModel:
             diverges at 90 degrees.
         combine: how the two errors form sigma^2_sens (see module docstring).
         enabled: False renders ideal depth (variance still reported).
+        variance_from: where the reported variance is evaluated: ``measured`` (default) on
+            the noisy depth and the incidence angles estimated from it, as a real camera's
+            pipeline must (and as a capture without depth-std images is treated); ``ideal``
+            on the noise-free render (the simulator's truth; an ablation).
     """
 
     x_res_px: Annotated[int, Range(16, 8192)] = 1280
@@ -46,6 +50,7 @@ class DepthNoiseModel:
     max_incidence_deg: Annotated[float, Range(0.0, 90.0, low_open=True, high_open=True)] = 80.0
     combine: Literal["sum_of_squares", "sum_of_errors"] = "sum_of_squares"
     enabled: bool = True
+    variance_from: Literal["measured", "ideal"] = "measured"
 
     def __post_init__(self) -> None:
         # The simulators build this from their ``depth_noise`` setting.
@@ -117,19 +122,37 @@ def apply_depth_noise(
     """Noisy depth and its per-pixel variance (m^2) from an ideal depth image (m).
 
     Pixels whose incidence angle exceeds ``model.max_incidence_deg`` return 0 depth, as a
-    stereo camera loses grazing surfaces. Returns ``(depth_m, depth_var_m2)``, both (H, W)
-    float64, with variance 0 where depth is 0.
+    stereo camera loses grazing surfaces. The noise is drawn with the variance of the ideal
+    depth (eqs. 7-9, the sensor's physics); the variance returned is evaluated where
+    ``model.variance_from`` says: on the measured (noisy) depth by default, so fusion sees what
+    a real camera's pipeline could compute, or on the ideal depth. Returns
+    ``(depth_m, depth_var_m2)``, both (H, W) float64, with variance 0 where depth is 0.
     """
     d = np.asarray(depth_m, dtype=np.float64)
+    var = depth_variance_of_image(d, fx, fy, cx, cy, model)
     theta = incidence_angles(d, fx, fy, cx, cy)
-    var = depth_variance_m2(d, theta, model)
     keep = (d > 0) & (theta < math.radians(model.max_incidence_deg))
-    # Edge pixels with no neighbourhood keep their depth; their theta is pi/2 by convention,
-    # so judge them by depth alone and give them the variance of a 60-degree view.
-    edge = (d > 0) & (theta >= np.pi / 2 - 1e-9)
-    var = np.where(edge, depth_variance_m2(d, np.full_like(d, math.radians(60.0)), model), var)
-    keep |= edge
+    keep |= (d > 0) & (theta >= np.pi / 2 - 1e-9)  # edge pixels keep their depth
     out = np.where(keep, d, 0.0)
     if model.enabled:
         out = np.where(keep, out + rng.standard_normal(d.shape) * np.sqrt(var), 0.0)
+    if model.variance_from == "measured":
+        var = depth_variance_of_image(out, fx, fy, cx, cy, model)
     return out, np.where(keep, var, 0.0)
+
+
+def depth_variance_of_image(
+    d: Float, fx: float, fy: float, cx: float, cy: float, model: DepthNoiseModel
+) -> Float:
+    """sigma^2_sens (m^2) of every pixel of the depth image ``d`` (m; 0 = no return), eqs. 7-9
+    with incidence angles estimated from ``d`` itself (:func:`incidence_angles`).
+
+    Pixels with depth but no valid neighbourhood (theta = pi/2 by convention) get the variance
+    of a 60-degree view, since their angle is unknown; the result is (H, W) float64 and is not
+    zeroed where ``d`` is 0 (callers mask it).
+    """
+    d = np.asarray(d, dtype=np.float64)
+    theta = incidence_angles(d, fx, fy, cx, cy)
+    var = depth_variance_m2(d, theta, model)
+    edge = (d > 0) & (theta >= np.pi / 2 - 1e-9)
+    return np.where(edge, depth_variance_m2(d, np.full_like(d, math.radians(60.0)), model), var)

@@ -48,3 +48,4 @@ depth_noise:
   max_incidence_deg: 80.0
   combine: sum_of_squares
   enabled: true
+  variance_from: measured   # the variance fusion gets: on the noisy depth (measured) or the ideal render (ideal)

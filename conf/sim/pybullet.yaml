@@ -27,6 +27,7 @@ depth_noise:                        # taskgrasp_core.sensor.DepthNoiseModel fiel
   max_incidence_deg: 80.0
   combine: sum_of_squares
   enabled: true
+  variance_from: measured   # the variance fusion gets: on the noisy depth (measured) or the ideal render (ideal)
 park_q: [2.6, -1.2, 0.0, -2.6, 0.0, 1.6, 0.785]   # arm folded back, out of the rig's views
 max_reach_m: 0.85                   # object COM farther from the base axis: UnreachableError
 max_penetration_m: 0.005            # hull deeper than this in the table/tray: UnreachableError

@@ -14,6 +14,7 @@ from taskgrasp_core.sensor import (
     apply_depth_noise,
     depth_rms_error_mm,
     depth_variance_m2,
+    depth_variance_of_image,
     incidence_error_mm,
 )
 from taskgrasp_core.types import CameraIntrinsics
@@ -52,13 +53,32 @@ def test_variance_combination_choices():
 def test_noise_on_a_fronto_parallel_plane_has_the_model_std():
     depth = np.full((64, 64), 0.5)
     rng = np.random.default_rng(0)
-    noisy, var = apply_depth_noise(depth, 100.0, 100.0, 31.5, 31.5, DepthNoiseModel(), rng)
+    ideal = DepthNoiseModel(variance_from="ideal")
+    noisy, var = apply_depth_noise(depth, 100.0, 100.0, 31.5, 31.5, ideal, rng)
     # On the optical axis the incidence angle is ~0, so only eq. 7 remains.
     assert np.sqrt(var[31:33, 31:33]) == pytest.approx(0.36197e-3, rel=1e-2)
     # Off axis, eq. 9 adds variance; the drawn noise follows the reported variance.
     inner = (slice(2, -2), slice(2, -2))
     assert np.all(np.sqrt(var[inner]) >= 0.36197e-3 * 0.999)
     assert (noisy - depth)[inner].std() == pytest.approx(np.sqrt(var[inner].mean()), rel=0.05)
+
+
+def test_the_default_variance_is_evaluated_on_the_measured_depth():
+    # A plane 0.5 m away seen at 600 px focal length (pixels 0.8 mm apart, as the rig's).
+    depth = np.full((64, 64), 0.5)
+    args = (600.0, 600.0, 31.5, 31.5)
+    model, ideal = DepthNoiseModel(), DepthNoiseModel(variance_from="ideal")
+    assert model.variance_from == "measured"
+    noisy, var = apply_depth_noise(depth, *args, model, np.random.default_rng(0))
+    noisy_i, var_ideal = apply_depth_noise(depth, *args, ideal, np.random.default_rng(0))
+    # The same noise is drawn; only where the variance is evaluated differs.
+    assert np.array_equal(noisy, noisy_i)
+    want = depth_variance_of_image(noisy, *args, model)
+    assert np.allclose(var[noisy > 0], want[noisy > 0])
+    # Normals estimated from the noisy depth tilt away from the ray, so eq. 9 adds variance
+    # the ideal plane does not have (about twice as much here).
+    inner = (slice(2, -2), slice(2, -2))
+    assert var[inner].mean() > 1.5 * var_ideal[inner].mean()
 
 
 def test_contact_angle_eq3():
