@@ -80,7 +80,13 @@ RealismConf = schema_of(RealismSettings, "RealismConf")
 # Where the views come from, and who executes the grasp (docs/capture.md).
 SOURCES = ("simulator", "capture")
 EXECUTORS = ("simulator", "none")
-MASK_MODES = ("auto", "capture", "segment")
+MASK_MODES = ("auto", "capture", "segment", "simulator")
+# The modes each source can give: a capture's own masks or segmented ones; a simulated scene's
+# segmented ones (auto) or, as an ablation, the simulator's ground truth.
+SOURCE_MASK_MODES = {
+    "simulator": ("auto", "segment", "simulator"),
+    "capture": ("auto", "capture", "segment"),
+}
 
 
 # Object masks for a capture without them: support-plane RANSAC plus DBSCAN clustering of
@@ -289,8 +295,11 @@ def unpack_source(cfg: DictConfig) -> tuple[SourceChoice, str]:
     if name not in SOURCES:
         raise ConfigError(f"source.name: expected one of {list(SOURCES)}, got {name!r}")
     masks = str(data.get("masks", "auto"))
-    if masks not in MASK_MODES:
-        raise ConfigError(f"source.masks: expected one of {list(MASK_MODES)}, got {masks!r}")
+    if masks not in SOURCE_MASK_MODES[name]:
+        raise ConfigError(
+            f"source.masks: expected one of {list(SOURCE_MASK_MODES[name])} with "
+            f"source={name}, got {masks!r}"
+        )
     path = data.get("path")
     if name == "capture" and not path:
         raise ConfigError(

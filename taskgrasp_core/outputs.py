@@ -24,7 +24,7 @@ from taskgrasp_core.hookspecs import hookimpl
 from taskgrasp_core.records import TrialRecord
 from taskgrasp_core.types import CameraSpec, Grasp, Keypoints3D, ScoredGrasp
 
-RESULT_SCHEMA_VERSION = 4
+RESULT_SCHEMA_VERSION = 5
 log = logging.getLogger("taskgrasp")
 
 
@@ -73,6 +73,7 @@ def _task_model(record: TrialRecord) -> dict[str, Any] | None:
         "seeds": s.seeds,
         "frames": None if ts is None else dict(ts.frames),
         "notes": [] if ts is None else list(ts.notes),
+        "exemplar": None if ts is None else dict(ts.exemplar),
         "unavailable": record.task_scores_note,
     }
 
@@ -156,6 +157,7 @@ def result_dict(record: TrialRecord) -> dict[str, Any]:
         if suit is None
         else {"reason": suit.reason, "contact_parts": list(suit.contact_parts)},
         "judgements": {t: _verdict(v) for t, v in record.judgements.items()},
+        "contacts_from": record.contacts_from,
         "keypoints_source": record.keypoints_source,
         "keypoints": _skeleton(record.keypoints),
         "keypoints_confidence": None
@@ -165,6 +167,7 @@ def result_dict(record: TrialRecord) -> dict[str, Any]:
         "keypoints_truth": _skeleton(record.keypoints_truth),
         "cloud_points": 0 if record.cloud is None else len(record.cloud),
         "masks_from": None if record.observation is None else record.observation.masks_from,
+        "mask_iou": None if record.observation is None else dict(record.observation.mask_iou),
         "depth_faults": None
         if record.observation is None
         else {k: dict(v) for k, v in record.observation.depth_faults.items()},
@@ -214,6 +217,7 @@ def failure_result(config: Mapping[str, Any], stage: str, error: str) -> dict[st
         "task_suitable": None,
         "suitability": None,
         "judgements": {},
+        "contacts_from": None,
         "keypoints_source": None,
         "keypoints": None,
         "keypoints_confidence": None,
@@ -221,6 +225,7 @@ def failure_result(config: Mapping[str, Any], stage: str, error: str) -> dict[st
         "keypoints_truth": None,
         "cloud_points": 0,
         "masks_from": None,
+        "mask_iou": None,
         "depth_faults": None,
         "realism": {},
         "timings_s": {},

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 import pluggy
 
-from taskgrasp_core.config import TrialSettings
+from taskgrasp_core.config import SourceChoice, TrialSettings
 from taskgrasp_core.errors import CaptureError, ConfigError, InputError, TaskGraspError
-from taskgrasp_core.geometry import invert, make_pose, rot_z, transform_points
+from taskgrasp_core.geometry import make_pose, rot_z
 from taskgrasp_core.plugins import Registry, check_settings, factory_parameters
 from taskgrasp_core.protocols import (
     FusionMethod,
@@ -48,12 +48,14 @@ from taskgrasp_core.scoring import (
     normalised_weights,
 )
 from taskgrasp_core.types import (
+    NO_CONTACT_AT_THE_END,
     GripperSpec,
     Keypoints3D,
     ObjectModel,
     Observation,
     RGBDView,
     SceneSpec,
+    Suitability,
     SurfaceCloud,
     TaskScores,
 )
@@ -436,16 +438,66 @@ def observe_in_simulation(
         record.scene = sim.reset(SceneSpec(settings.layout, obj, T_init, hand), settings.seed)
     with _stage(record, "render"):
         views = sim.render(settings.rig.cameras(settings.layout))
-        record.observation = Observation(
-            views=views,
-            schema=obj.keypoint_schema,
-            support_z_m=record.scene.support_z_m,
-            keypoints_truth=sim.keypoints_world(),
-            source=f"sim:{settings.sim.name}",
-            masks_from="simulator",
-            T_world_base=np.eye(4),  # the arm's base (panda_link0) is the world origin
-        )
+    segment = settings.source.masks != "simulator"
+    iou: dict[str, float] = {}
+    if segment:
+        # The simulator's masks are ground truth no robot has: segment the views as a
+        # capture's are, and keep only the agreement with the truth (for result.json).
+        with _stage(record, "segmentation"):
+            views, iou = segmented_views(
+                views, record.scene.support_z_m, settings.source, tray_floor_xy(settings)
+            )
+    record.observation = Observation(
+        views=views,
+        schema=obj.keypoint_schema,
+        support_z_m=record.scene.support_z_m,
+        keypoints_truth=sim.keypoints_world(),
+        source=f"sim:{settings.sim.name}",
+        masks_from="segmentation" if segment else "simulator",
+        T_world_base=np.eye(4),  # the arm's base (panda_link0) is the world origin
+        mask_iou=iou,
+    )
     return record.observation
+
+
+# The tray floor a segmentation clusters on stops this far short of the walls' inner faces:
+# the walls' own points (noisy by a few mm) stay out; objects keep TRAY_WALL_CLEARANCE_M.
+TRAY_WALL_MARGIN_M = 0.004
+
+
+def tray_floor_xy(settings: TrialSettings) -> tuple[float, float, float, float]:
+    """``(x_min, x_max, y_min, y_max)`` of the tray floor inside its walls, less
+    :data:`TRAY_WALL_MARGIN_M`: the workspace a robot cell knows its bin by."""
+    layout = settings.layout
+    cx, cy = layout.tray_center_xy_m
+    half = 0.5 * np.asarray(layout.tray_size_m) - layout.tray_wall_thickness_m - TRAY_WALL_MARGIN_M
+    return (cx - half[0], cx + half[0], cy - half[1], cy + half[1])
+
+
+def segmented_views(
+    views: tuple[RGBDView, ...],
+    support_z_m: float,
+    source: SourceChoice,
+    workspace_xy_m: tuple[float, float, float, float] | None = None,
+) -> tuple[tuple[RGBDView, ...], dict[str, float]]:
+    """``views`` with masks from :func:`taskgrasp_core.segmentation.segment_views` (objects
+    within ``workspace_xy_m``, when given), and each view's IoU of the new mask against the
+    mask it had (1.0 where both are empty)."""
+    from taskgrasp_core.segmentation import SegmentationSettings, segment_views
+
+    seg = segment_views(
+        views, support_z_m, SegmentationSettings(**dict(source.segmentation)), workspace_xy_m
+    )
+    iou: dict[str, float] = {}
+    for v, m in zip(views, seg.masks, strict=True):
+        union = int(np.count_nonzero(v.mask | m))
+        inter = int(np.count_nonzero(v.mask & m))
+        iou[v.camera.name] = round(inter / union, 4) if union else 1.0
+    out = tuple(
+        RGBDView(v.camera, v.rgb, v.depth_m, m, v.depth_var_m2)
+        for v, m in zip(views, seg.masks, strict=True)
+    )
+    return out, iou
 
 
 def observe_capture(
@@ -461,7 +513,6 @@ def observe_capture(
     one (``source.masks: auto``), or from :func:`taskgrasp_core.segmentation.segment_views`.
     """
     from taskgrasp_core.capture import load_capture
-    from taskgrasp_core.segmentation import SegmentationSettings, segment_views
 
     src = settings.source
     assert src.path is not None  # unpack_source refuses a capture without a path
@@ -490,13 +541,7 @@ def observe_capture(
     views = cap.views
     if segment:
         with _stage(record, "segmentation"):
-            seg = segment_views(
-                views, cap.support_z_m, SegmentationSettings(**dict(src.segmentation))
-            )
-            views = tuple(
-                RGBDView(v.camera, v.rgb, v.depth_m, m, v.depth_var_m2)
-                for v, m in zip(views, seg.masks, strict=True)
-            )
+            views, _ = segmented_views(views, cap.support_z_m, src)
     record.observation = Observation(
         views=views,
         schema=schema,
@@ -592,23 +637,26 @@ def _run_stages(
 def judge_tasks(
     pm: pluggy.PluginManager, record: TrialRecord, tasks: tuple[str, ...]
 ) -> dict[str, Any]:
-    """Ask the suitability hook about the fingers' contacts for each of ``tasks`` (engine
-    contacts if any, else the planned ones), in the object frame at its rest pose.
+    """Ask the suitability hook about the fingers' contacts for each of ``tasks``: the contacts
+    the engine reported at the end, in the object frame at its rest pose.
 
-    One executed grasp answers for every task; a task no judge knows maps to None.
+    The plan's own contacts are never judged (the plan that chose a grasp cannot vouch for
+    it): with no engine contact, a task some judge knows gets the verdict "no contact at the
+    end" (not suitable), and ``record.contacts_from`` says ``"none"``. One executed grasp
+    answers for every task; a task no judge knows maps to None.
     """
     if record.object is None or record.execution is None or record.scene is None:
         return {}
     contacts = record.execution.finger_contacts_obj
-    if len(contacts) == 0 and record.best is not None:
-        contacts = transform_points(
-            invert(record.scene.T_world_obj), record.best.grasp.contacts_world
-        )
+    record.contacts_from = "engine" if len(contacts) else "none"
     out: dict[str, Any] = {}
     for task in dict.fromkeys(tasks):
-        out[task] = pm.hook.taskgrasp_judge_suitability(
+        verdict = pm.hook.taskgrasp_judge_suitability(
             obj=record.object, task=task, contacts_obj=contacts
         )
+        if verdict is not None and not len(contacts):
+            verdict = Suitability(False, NO_CONTACT_AT_THE_END, ())
+        out[task] = verdict
     return out
 
 

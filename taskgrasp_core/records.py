@@ -38,7 +38,9 @@ class TrialRecord:
 
     Fields stay None (or empty) when the trial ended before the stage that fills them.
     ``judgements`` maps each task judged (the trial's own and every other task of the class)
-    to the judge's verdict, so one executed grasp answers for several tasks.
+    to the judge's verdict, so one executed grasp answers for several tasks; ``contacts_from``
+    says what the verdicts read: ``"engine"`` (the finger contacts the engine reported at the
+    end) or ``"none"`` (it reported none: every verdict is "no contact at the end").
     """
 
     settings: TrialSettings
@@ -67,6 +69,7 @@ class TrialRecord:
     execution: ExecutionResult | None = None
     suitability: Any = None
     judgements: dict[str, Any] = field(default_factory=dict)
+    contacts_from: str | None = None
     overview_camera: CameraSpec | None = None
     overview_before: np.ndarray | None = None
     overview_after: np.ndarray | None = None

@@ -145,11 +145,29 @@ def focus_point(views: Sequence[RGBDView]) -> Float:
     return np.asarray(np.linalg.solve(A, b), dtype=np.float64)
 
 
+def _inside(points: Float, box: tuple[float, float, float, float] | None) -> Bool:
+    """Which ``points`` (N, 3) lie inside the xy rectangle ``box`` (all of them without one)."""
+    if box is None:
+        return np.ones(len(points), bool)
+    x0, x1, y0, y1 = box
+    x, y = points[:, 0], points[:, 1]
+    return (x > x0) & (x < x1) & (y > y0) & (y < y1)
+
+
 def segment_views(
-    views: Sequence[RGBDView], support_z_m: float, settings: SegmentationSettings
+    views: Sequence[RGBDView],
+    support_z_m: float,
+    settings: SegmentationSettings,
+    workspace_xy_m: tuple[float, float, float, float] | None = None,
 ) -> Segmentation:
     """Masks of the object the rig looks at (module docstring). Raises InputError naming the
-    frames when nothing stands on the support plane in any view."""
+    frames when nothing stands on the support plane in any view.
+
+    ``workspace_xy_m`` = ``(x_min, x_max, y_min, y_max)`` (world, metres), when given, is where
+    objects can stand (a bin's floor inside its walls, as a robot cell knows it): points
+    outside it are neither clustered (step 4) nor masked (step 5), so an object lying close to
+    a wall is not merged with it.
+    """
     import open3d as o3d
     from scipy.spatial import cKDTree
 
@@ -189,6 +207,7 @@ def segment_views(
     keep = (height > s.min_height_m) & (height < s.max_height_m)
     if s.crop_radius_m > 0:
         keep &= np.linalg.norm(thin[:, :2] - focus[:2], axis=1) < s.crop_radius_m
+    keep &= _inside(thin, workspace_xy_m)
     above = thin[keep]
     plane_z = float(-(plane[3] + plane[0] * focus[0] + plane[1] * focus[1]) / plane[2])
     if len(above) < s.cluster_min_points:
@@ -220,7 +239,8 @@ def segment_views(
         pts, flat = back_project(view, roi=_roi(view, lo, hi))
         # Only pixels above the plane and inside the cluster's box can be within tolerance.
         h = pts @ plane[:3] + plane[3]
-        near = np.flatnonzero((h > s.plane_distance_m) & np.all((pts > lo) & (pts < hi), axis=1))
+        box = np.all((pts > lo) & (pts < hi), axis=1) & _inside(pts, workspace_xy_m)
+        near = np.flatnonzero((h > s.plane_distance_m) & box)
         if len(near):
             d, _ = tree.query(pts[near], distance_upper_bound=s.pixel_tolerance_m)
             mask[flat[near[np.isfinite(d)]]] = True

@@ -438,6 +438,9 @@ class Observation:
             ``"segmentation"`` (taskgrasp_core.segmentation).
         depth_faults: frame name -> count of raw depth values that were NaN, inf, negative or
             zero (no return), all ignored by fusion (empty when the source reports none).
+        mask_iou: frame name -> intersection over union of the segmented mask with the
+            simulator's (ground truth, for result.json only); empty unless a simulated scene
+            was segmented.
     """
 
     views: tuple[RGBDView, ...]
@@ -448,6 +451,7 @@ class Observation:
     source: str = ""
     masks_from: str = ""
     depth_faults: Mapping[str, Mapping[str, int]] = field(default_factory=dict)
+    mask_iou: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "views", tuple(self.views))
@@ -455,6 +459,26 @@ class Observation:
             raise InputError(f"Observation.support_z_m: must be finite, got {self.support_z_m}")
         if self.T_world_base is not None:
             _pose(self, "T_world_base", self.T_world_base)
+
+
+@dataclass(frozen=True)
+class Suitability:
+    """A judge's verdict on one executed grasp for one task (``taskgrasp_judge_suitability``).
+
+    Attributes:
+        suitable: the grasp suits the task.
+        reason: why, in words.
+        contact_parts: the part under each finger contact, in the contacts' order.
+    """
+
+    suitable: bool
+    reason: str
+    contact_parts: tuple[str, ...]
+
+
+NO_CONTACT_AT_THE_END = (
+    "no contact at the end: the engine reported no finger touching the object once closed"
+)
 
 
 @dataclass(frozen=True)
@@ -468,12 +492,16 @@ class TaskScores:
         frames: how each keypoint frame was built, ``"<link>:<keypoint>" -> "keypoints"`` (from
             a third keypoint) or ``"cloud_eigenvectors"`` (the paper's fallback).
         notes: fallbacks and skipped links, in words (recorded in result.json).
+        exemplar: where the model's exemplar came from (``object``, ``instance``, ``seed``
+            of a simulated exemplar; empty when unknown), so a report can tell the trials on
+            the exemplar's own object from those on objects the model never saw.
     """
 
     values: Float
     model: str
     frames: Mapping[str, str] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    exemplar: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         v = _array(self, "values", np.float64, (None,), self.values)

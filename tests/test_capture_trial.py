@@ -146,6 +146,38 @@ def test_segmentation_recovers_the_shipped_masks():
         assert iou > 0.75, (v.camera.name, iou)
 
 
+def test_segmentation_clusters_only_inside_the_workspace():
+    cap = load_capture(SHIPPED)
+    x, y = cap.keypoints_truth.positions_world[:, :2].mean(axis=0)
+    inside = (x - 0.2, x + 0.2, y - 0.15, y + 0.15)
+    seg = segment_views(cap.views, cap.support_z_m, SegmentationSettings(), inside)
+    for v, m in zip(cap.views, seg.masks, strict=True):
+        assert (m & v.mask).sum() / (m | v.mask).sum() > 0.75, v.camera.name
+    # A workspace beside the object: nothing of it is clustered or masked.
+    beside = (x + 0.3, x + 0.6, y - 0.15, y + 0.15)
+    with pytest.raises(InputError, match="nothing stands on the support plane"):
+        segment_views(cap.views, cap.support_z_m, SegmentationSettings(), beside)
+
+
+def test_a_simulated_hammer_near_the_tray_wall_is_segmented_without_the_wall():
+    """canonical_1's hammer rests within a centimetre of a wall: without the tray's floor as
+    the workspace, DBSCAN merged the wall with it (8,947 cloud points, 6,651 over 5 mm off
+    the hammer, against 2,580 with the simulator's masks)."""
+    from taskgrasp_core.geometry import invert, transform_points
+    from taskgrasp_plugins.constraints.observe import Observer
+    from taskgrasp_plugins.objects.suitability import surface_index
+
+    obs = Observer(sim="mujoco")
+    try:
+        seen = obs.observe(["object=hammer", "object.instance=canonical_1", "seed=0"])
+    finally:
+        obs.close()
+    assert seen.masks_from == "segmentation"
+    P = transform_points(invert(seen.T_world_obj), seen.cloud.points_world)
+    _, d = surface_index(seen.object).nearest(P)
+    assert 1500 < len(P) < 3500 and np.mean(d > 0.005) < 0.02, (len(P), np.mean(d > 0.005))
+
+
 def _strip_masks(folder: Path) -> None:
     data = json.loads((folder / CAPTURE_FILE).read_text())
     for f in data["frames"]:

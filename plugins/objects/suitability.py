@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from taskgrasp_core.errors import InputError
-from taskgrasp_core.types import ObjectModel, as_points
+from taskgrasp_core.types import ObjectModel, Suitability, as_points
 
 Float = NDArray[np.float64]
 MAX_CONTACT_DISTANCE_M = 0.01
@@ -66,15 +66,6 @@ SUITABILITY: dict[str, dict[str, Rule]] = {
         "pour": _r({"cup_handle", "body"}, {"cup_handle"}, "hold the handle, leave the rim free"),
     },
 }
-
-
-@dataclass(frozen=True)
-class Suitability:
-    """Verdict for one grasp: suitable or not, why, and the part under each contact."""
-
-    suitable: bool
-    reason: str
-    contact_parts: tuple[str, ...]
 
 
 # --------------------------------------------------------------------------------------------

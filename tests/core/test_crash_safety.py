@@ -112,7 +112,7 @@ def test_resume_keeps_a_valid_result_for_the_same_config(compose, tmp_path):
     [
         (lambda t: t[: len(t) // 2], "damaged"),
         (lambda t: t.replace('"cloud_points": 0', '"cloud_points": NaN'), "damaged"),
-        (lambda t: t.replace('"schema_version": 4', '"schema_version": 3'), "schema 3"),
+        (lambda t: t.replace('"schema_version": 5', '"schema_version": 4'), "schema 4"),
         (
             lambda t: json.dumps(
                 {**json.loads(t), "config": {**json.loads(t)["config"], "seed": 7}}

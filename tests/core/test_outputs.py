@@ -43,4 +43,4 @@ def test_trial_finished_writes_the_record(compose, tmp_path):
     assert result["keypoints_truth"] == {"a": [0.0, 0.0, 0.0], "b": [0.1, 0.0, 0.0]}
     assert result["keypoints_missing"] == {"b": "seen in one view"}
     assert result["keypoints_confidence"] == {"a": 0.7}
-    assert result["schema_version"] == 4
+    assert result["schema_version"] == 5
