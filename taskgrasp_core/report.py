@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -177,6 +178,19 @@ class Trial:
     off_protocol: tuple[str, ...]
     error: str = ""  # '<stage>: <message>' of a trial with status error
     executed: bool = True
+    # What the verdicts read: "engine" (its finger contacts at the end), "none" (it reported
+    # none: "no contact at the end", never suitable), "" (a result from before schema 5).
+    contacts_from: str = ""
+    # The task model's exemplar object, (class, instance), when the trial scored with one.
+    exemplar: tuple[str, str] | None = None
+    # On an object some task model of the scan was fitted on (mark_exemplar_objects); None
+    # until marked.
+    on_exemplar_object: bool | None = None
+
+    @property
+    def no_contact(self) -> bool:
+        """Executed and held, but the engine reported no finger contact at the end."""
+        return self.status == "ok" and self.contacts_from == "none"
 
     @property
     def planned_only(self) -> bool:
@@ -318,6 +332,11 @@ def read_trial(path: Path) -> Trial:
             raise DamagedResultError(f"timings_s.{stage}: not a finite number: {seconds}")
         wall_s += float(seconds)
     judgements = _judgements(result, task)
+    contacts_from = result.get("contacts_from") or ""
+    if contacts_from not in ("", "engine", "none"):
+        raise DamagedResultError(
+            f"contacts_from: expected 'engine', 'none' or null, got {contacts_from!r}"
+        )
     config = _field(result, "config", (dict,), "")
     constraints = _field(config, "constraints", (dict,), "config.")
     column, note = table_column(constraints, object_class, task)
@@ -342,7 +361,38 @@ def read_trial(path: Path) -> Trial:
         off_protocol=_off_protocol(config, object_class, instance, names["gripper"]),
         error=f"{result.get('error_stage')}: {result.get('error')}" if status == "error" else "",
         executed=executor != "none" and status != "planned",
+        contacts_from=str(contacts_from),
+        exemplar=_exemplar_object(result),
     )
+
+
+def _exemplar_object(result: Mapping[str, Any]) -> tuple[str, str] | None:
+    """(class, instance) of the exemplar of the task model that scored, when recorded."""
+    tm = result.get("task_model")
+    src = tm.get("exemplar") if isinstance(tm, Mapping) else None
+    if isinstance(src, Mapping) and isinstance(src.get("object"), str):
+        return (str(src["object"]), str(src.get("instance", "")))
+    return None
+
+
+def mark_exemplar_objects(trials: Sequence[Trial]) -> list[Trial]:
+    """The trials with :attr:`Trial.on_exemplar_object` set: True for a trial on an object
+    (class and instance) that a task model of these trials was fitted on, baseline trials
+    included, so a sweep that mixes them shows the exemplars' own objects apart."""
+    objects = {t.exemplar for t in trials if t.exemplar is not None}
+    return [
+        dataclasses.replace(t, on_exemplar_object=(t.object_class, t.instance) in objects)
+        for t in trials
+    ]
+
+
+def mixes_exemplar_objects(trials: Sequence[Trial]) -> bool:
+    """Whether some of ``trials`` are on an exemplar's object and some are not."""
+    marks = {t.on_exemplar_object for t in trials if t.on_exemplar_object is not None}
+    return marks == {True, False}
+
+
+OBJECT_KINDS = {True: "exemplar's object", False: "unseen", None: "-"}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -485,6 +535,7 @@ def scan(paths: Iterable[Path]) -> Scan:
         except DamagedResultError as exc:
             out.problems.append(Problem("damaged", f, str(exc)))
     out.problems.extend(_missing_jobs(roots, {f.parent / "result.json" for f in seen}))
+    out.trials = mark_exemplar_objects(out.trials)
     return out
 
 
@@ -514,6 +565,9 @@ class ModelCells:
     off_protocol: tuple[str, ...]
     # Planning-only trials (executor none): k planned a grasp, of n with a planning outcome.
     planned: Proportion = Proportion(0, 0)
+    # Stable grasps the engine reported no finger contact for at the end: judged not
+    # suitable ("no contact at the end"), counted here too so a reader sees them.
+    no_contact: int = 0
 
     def get(self, measure: str) -> Proportion:
         """The proportion of a measure in :data:`MEASURES`."""
@@ -587,11 +641,16 @@ def table_one(trials: Sequence[Trial], by_instance: bool = False, paper: str = "
     outside = [t for t in trials if t.column is None]
     for t in outside:
         notes.append(f"{t.path}: not in Table I: {t.column_note}")
-    grasps = _merge_grasps((t for t in trials if t.column is not None), notes)
+    inside = [t for t in trials if t.column is not None]
+    # A sweep with the exemplars' own objects and unseen ones shows them in rows apart.
+    split = not by_instance and mixes_exemplar_objects(inside)
+    grasps = _merge_grasps(inside, notes)
     groups: dict[tuple[str, ...], dict[str, list[_Grasp]]] = {}
     for g in grasps:
         t = g.first
         key: tuple[str, ...] = (t.object_class, t.instance) if by_instance else (t.object_class,)
+        if split:
+            key = (*key, OBJECT_KINDS[t.on_exemplar_object])
         groups.setdefault(key, {}).setdefault(str(t.column), []).append(g)
     rows: dict[tuple[str, ...], dict[str, ModelCells]] = {}
     for key in sorted(groups):
@@ -608,6 +667,7 @@ def table_one(trials: Sequence[Trial], by_instance: bool = False, paper: str = "
             off = tuple(sorted({r for g in gs for r in g.first.off_protocol}))
             values = PAPER_TABLE_I.get(key[0], {}).get(model)
             show = values is not None and not by_instance and paper != "hide"
+            show = show and key[-1] != OBJECT_KINDS[True]  # the paper's objects were unseen
             show = show and (paper == "show" or (bool(gs) and not off))
             if values is not None and gs and off and paper == "auto" and not by_instance:
                 notes.append(
@@ -622,6 +682,7 @@ def table_one(trials: Sequence[Trial], by_instance: bool = False, paper: str = "
                 paper=values if show else None,
                 off_protocol=off,
                 planned=Proportion(sum(g.first.status == "planned" for g in planned), len(planned)),
+                no_contact=sum(g.first.no_contact for g in stable),
             )
     n_planned = sum(g.first.planned_only for g in grasps)
     if n_planned:
@@ -629,7 +690,19 @@ def table_one(trials: Sequence[Trial], by_instance: bool = False, paper: str = "
             f"{n_planned} trials only planned (executor none, or a capture): neither stable nor "
             "failed, they are in no percentage; each cell says how many planned a grasp"
         )
-    names = ("class", "instance") if by_instance else ("class",)
+    n_none = sum(mc.no_contact for models in rows.values() for mc in models.values())
+    if n_none:
+        notes.append(
+            f"{n_none} stable grasps ended with no finger contact reported by the engine: "
+            "judged 'no contact at the end' (not suitable); each cell says how many"
+        )
+    names: tuple[str, ...] = ("class", "instance") if by_instance else ("class",)
+    if split:
+        names = (*names, "objects")
+        notes.append(
+            "rows 'exemplar's object' are the objects a task model was fitted on (its exemplar "
+            "scene's instance), 'unseen' the others; the paper's values sit beside unseen rows"
+        )
     return TableOne(names, rows, notes)
 
 
@@ -651,6 +724,8 @@ def table_one_markdown(table: TableOne) -> str:
                     text += f", {mc.errors} errors"
                 if measure == "stable" and mc.planned.n:
                     text += f", {planned_text(mc.planned)}"
+                if measure != "stable" and mc.no_contact:
+                    text += f", {mc.no_contact} no contact at the end"
                 cells.append(text)
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -668,6 +743,7 @@ def table_one_records(table: TableOne, name: str) -> list[dict[str, Any]]:
     """One record per cell (the CSV and JSON form): counts, percentage, interval, paper."""
     out: list[dict[str, Any]] = []
     for key, models in table.rows.items():
+        named = dict(zip(table.key_names, key, strict=True))
         for model in MODELS:
             mc = models[model]
             for i, measure in enumerate(MEASURES):
@@ -677,7 +753,8 @@ def table_one_records(table: TableOne, name: str) -> list[dict[str, Any]]:
                     {
                         "table": name,
                         "class": key[0],
-                        "instance": key[1] if len(key) > 1 else "",
+                        "instance": named.get("instance", ""),
+                        "objects": named.get("objects", ""),
                         "model": model,
                         "measure": measure,
                         "k": p.k,
@@ -689,6 +766,7 @@ def table_one_records(table: TableOne, name: str) -> list[dict[str, Any]]:
                         "errors": mc.errors,
                         "planned": mc.planned.n,
                         "planned_with_grasp": mc.planned.k,
+                        "no_contact": mc.no_contact,
                     }
                 )
     return out
@@ -711,6 +789,7 @@ GROUP_KEYS: dict[str, Callable[[Trial, str], str]] = {
     "gripper": lambda t, task: t.gripper,
     "keypoints": lambda t, task: t.keypoints,
     "model": lambda t, task: t.column or "-",
+    "objects": lambda t, task: OBJECT_KINDS[t.on_exemplar_object],
 }
 
 
@@ -728,6 +807,7 @@ class Row:
     errors: int = 0
     planned: int = 0  # planning-only trials with a planning outcome (not executed)
     planned_with_grasp: int = 0
+    no_contact: int = 0  # stable, but no engine contact at the end (judged not suitable)
     wall_s: list[float] = field(default_factory=list)
 
     def add(self, trial: Trial, task: str, judgements: Mapping[str, bool]) -> None:
@@ -747,6 +827,7 @@ class Row:
         self.failed += int(trial.failed)
         if trial.stable:
             self.stable += 1
+            self.no_contact += int(trial.no_contact)
             if task in judgements:
                 self.judged += 1
                 self.suitable += int(judgements[task])
@@ -791,6 +872,7 @@ def rows_markdown(rows: Sequence[Row], by: Sequence[str]) -> str:
         "failed",
         "errors",
         "planned, not executed (with a grasp)",
+        "no contact at the end",
         "wall s/trial",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -805,6 +887,7 @@ def rows_markdown(rows: Sequence[Row], by: Sequence[str]) -> str:
             str(r.failed),
             str(r.errors),
             f"{r.planned} ({r.planned_with_grasp})",
+            str(r.no_contact),
             f"{wall:.2f}",
         ]
         lines.append("| " + " | ".join(cells) + " |")
@@ -817,7 +900,7 @@ def rows_records(rows: Sequence[Row], by: Sequence[str]) -> list[dict[str, Any]]
     for r in rows:
         rec: dict[str, Any] = dict(zip(by, r.key, strict=True))
         keys = ("trials", "stable", "suitable", "judged", "no_grasp", "failed", "errors")
-        for k in (*keys, "planned", "planned_with_grasp"):
+        for k in (*keys, "planned", "planned_with_grasp", "no_contact"):
             rec[k] = getattr(r, k)
         for name, p in (("stable", r.stability), ("suitable", r.suitability)):
             lo, hi = p.interval_percent or (None, None)

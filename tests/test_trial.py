@@ -82,6 +82,19 @@ def test_smoke_trial_on_mujoco_writes_every_output(smoke_run):
         err = np.linalg.norm(np.subtract(xyz, result["keypoints_truth"][name]))
         assert err < 0.015, (name, err)
     assert result["judgements"]["handover"]["suitable"] == result["task_suitable"]
+    # No simulator truth on the default path: the masks are segmented from the depth (their
+    # agreement with the simulator's is recorded), the verdict reads the engine's contacts,
+    # and the object is not the one the task model's exemplar was made of.
+    assert result["masks_from"] == "segmentation"
+    assert set(result["mask_iou"]) == {"view0", "view1", "view2", "view3"}
+    assert all(0.7 < iou <= 1.0 for iou in result["mask_iou"].values()), result["mask_iou"]
+    assert result["config"]["sim"]["depth_noise"]["variance_from"] == "measured"
+    assert result["contacts_from"] in ("engine", "none")
+    if result["contacts_from"] == "engine":
+        assert len(result["execution"]["finger_contacts_obj"]) > 0
+    exemplar = tm["exemplar"]
+    assert (exemplar["object"], exemplar["instance"]) == ("screwdriver", "canonical_0")
+    assert result["object"]["instance"] == "canonical_1"
     ex = result["execution"]
     _keys(ex, "stable", "final_height_m")
     assert isinstance(ex["stable"], bool)
@@ -96,6 +109,44 @@ def test_smoke_trial_on_mujoco_writes_every_output(smoke_run):
 
     img = cv2.imread(str(run_dir / "scene.png"))
     assert img is not None and img.shape[0] > 100
+
+
+def test_simulator_masks_are_an_ablation_and_a_capture_mode_is_refused(compose):
+    from taskgrasp_core.errors import ConfigError
+
+    assert unpack(compose()).source.masks == "segment"
+    assert unpack(compose("source.masks=simulator")).source.masks == "simulator"
+    with pytest.raises(ConfigError, match=r"source.masks: expected one of \['auto', 'segment', "):
+        unpack(compose("source.masks=capture"))
+
+
+def test_a_grasp_the_engine_saw_no_contact_for_is_never_suitable():
+    """The judge reads the engine's contacts only: the plan's own contacts, which lie on the
+    right part, must not make a grasp suitable when the engine reports no finger touching."""
+    from taskgrasp_core.pipeline import judge_tasks
+    from taskgrasp_core.records import TrialRecord
+    from taskgrasp_core.types import NO_CONTACT_AT_THE_END, ExecutionResult
+    from taskgrasp_plugins.objects.library import make_screwdriver
+
+    class Scene:
+        T_world_obj = np.eye(4)
+
+    pm, _ = discover()
+    obj = make_screwdriver(instance="canonical_1")
+    shaft = obj.keypoints_obj[obj.keypoint_names.index("tip")]
+    record = TrialRecord(settings=None)  # type: ignore[arg-type]
+    record.object, record.scene = obj, Scene()  # type: ignore[assignment]
+    record.execution = ExecutionResult(stable=True, final_height_m=0.1)
+    verdicts = judge_tasks(pm, record, ("handover", "tool_use", "cut"))
+    assert record.contacts_from == "none"
+    assert verdicts["cut"] is None  # no judge knows the task
+    for task in ("handover", "tool_use"):
+        assert not verdicts[task].suitable and verdicts[task].reason == NO_CONTACT_AT_THE_END
+    record.execution = ExecutionResult(
+        stable=True, final_height_m=0.1, finger_contacts_obj=np.array([shaft, shaft])
+    )
+    verdicts = judge_tasks(pm, record, ("handover",))
+    assert record.contacts_from == "engine" and verdicts["handover"].suitable
 
 
 def test_a_failing_stage_still_writes_result_json(tmp_path, compose):

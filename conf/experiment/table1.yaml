@@ -20,10 +20,15 @@ output:
   scene_png: false
   candidates_png: false
   cloud_ply: false
+# Objects no task model was fitted on: every shipped exemplar is canonical_0 (seed 0), so the
+# instances are canonical_1, canonical_2 and one random draw per class (object.seed 500,
+# instance random_500), each over seeds 0-9.
+object:
+  seed: 500
 hydra:
   sweeper:
     params:
       object: brush,cup,dustpan,screwdriver,spoon
-      object.instance: canonical_0,canonical_1,canonical_2
+      object.instance: canonical_1,canonical_2,random
       seed: range(0,10)
       task: handover,tool_use

@@ -22,15 +22,20 @@ A skeleton file for ``--keypoints`` is YAML: ``keypoints: {name: [x, y, z]}`` an
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
 
+from taskgrasp_core.config import TrialSettings
 from taskgrasp_core.errors import TaskGraspError
+from taskgrasp_core.types import ObjectModel
 from taskgrasp_plugins.constraints.exemplar import (
     EXEMPLAR_PARTS,
     EXEMPLARS_DIR,
@@ -62,6 +67,67 @@ def _read_ply_points(path: Path) -> np.ndarray:
     return pts
 
 
+def _overrides(object_name: str, instance: str, seed: int, spec: str | None) -> list[str]:
+    out = [f"object={object_name}", f"object.instance={instance}", f"seed={seed}"]
+    if spec is not None:
+        out.append(f"object.spec={spec}")
+    return [*out, "object.scale_range=[1.0,1.0]"]
+
+
+def exemplar_object(
+    object_name: str,
+    *,
+    instance: str = "canonical_0",
+    spec: str | None = None,
+    sim: str = "mujoco",
+    seed: int = 0,
+) -> tuple[ObjectModel, TrialSettings]:
+    """The object an exemplar of these arguments is made of, and the trial settings its scene
+    is observed with (a bare trial's defaults), without simulating anything."""
+    from taskgrasp_core.pipeline import object_kwargs
+    from taskgrasp_core.plugins import build_registry, discover
+    from taskgrasp_plugins.constraints.observe import compose_settings
+
+    settings = compose_settings([*_overrides(object_name, instance, seed, spec), f"+sim={sim}"])
+    pm, infos = discover()
+    factory = build_registry(pm, infos).factory("objects", object_name, "object")
+    return factory(**object_kwargs(factory, settings, 1.0)), settings
+
+
+def mesh_sha256(obj: ObjectModel) -> str:
+    """sha256 of an object's mesh as the judge and the exemplar labels see it: vertices,
+    triangles, each triangle's part and the part names."""
+    h = hashlib.sha256()
+    for a in (obj.vertices_obj, obj.faces, obj.face_parts):
+        arr = np.ascontiguousarray(a)
+        h.update(f"{arr.dtype}{arr.shape}".encode())
+        h.update(arr.tobytes())
+    h.update(json.dumps(list(obj.part_names)).encode())
+    return h.hexdigest()
+
+
+def exemplar_recipe(obj: ObjectModel, settings: TrialSettings) -> dict[str, Any]:
+    """What a simulated exemplar's cloud is made with, besides the code: the object's mesh,
+    the masks, the depth noise and the fusion of a bare trial (recorded in the exemplar's
+    ``source.made_with``; a shipped exemplar whose recipe differs from today's is stale)."""
+    masks = "simulator" if settings.source.masks == "simulator" else "segmentation"
+    return _plain_data(
+        {
+            "mesh_sha256": mesh_sha256(obj),
+            "masks_from": masks,
+            "depth_noise": settings.sim.settings.get("depth_noise", {}),
+            "fusion": {"name": settings.fusion.name, **dict(settings.fusion.settings)},
+        }
+    )
+
+
+def _plain_data(value: Any) -> Any:
+    """``value`` as YAML/JSON-plain data (mappings, lists, numbers, strings)."""
+    return json.loads(
+        json.dumps(value, default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v))
+    )
+
+
 def make_object_exemplar(
     object_name: str,
     task: str,
@@ -74,21 +140,16 @@ def make_object_exemplar(
     seed: int = 0,
 ) -> Exemplar:
     """An exemplar of a library object (or mesh spec), its cloud fused from simulated views
-    (``cloud="sim"``) or sampled on the mesh (``cloud="mesh"``)."""
-    overrides = [f"object={object_name}", f"object.instance={instance}", f"seed={seed}"]
-    if spec is not None:
-        overrides.append(f"object.spec={spec}")
-    source = {"object": object_name, "instance": instance, "seed": seed, "cloud": cloud}
+    (``cloud="sim"``, as a bare trial observes the scene) or sampled on the mesh
+    (``cloud="mesh"``)."""
+    source: dict[str, Any] = {
+        "object": object_name,
+        "instance": instance,
+        "seed": seed,
+        "cloud": cloud,
+    }
     if cloud == "mesh":
-        from taskgrasp_plugins.constraints.observe import compose_settings
-
-        settings = compose_settings([*overrides, f"+sim={sim}"])
-        from taskgrasp_core.pipeline import object_kwargs
-        from taskgrasp_core.plugins import build_registry, discover
-
-        pm, infos = discover()
-        factory = build_registry(pm, infos).factory("objects", object_name, "object")
-        obj = factory(**object_kwargs(factory, settings, 1.0))
+        obj, _ = exemplar_object(object_name, instance=instance, spec=spec, sim=sim, seed=seed)
         return exemplar_from_object(obj, task, parts, seed=seed, source=source)
     if cloud != "sim":
         raise TaskGraspError(f"--cloud-from: expected 'sim' or 'mesh', got {cloud!r}")
@@ -96,10 +157,12 @@ def make_object_exemplar(
 
     observer = Observer(sim=sim)
     try:
-        seen = observer.observe([*overrides, "object.scale_range=[1.0,1.0]"])
+        seen = observer.observe(_overrides(object_name, instance, seed, spec))
     finally:
         observer.close()
     source["sim"] = sim
+    source["made_with"] = exemplar_recipe(seen.object, seen.settings)
+    assert source["made_with"]["masks_from"] == seen.masks_from
     return exemplar_from_object(
         seen.object,
         task,

@@ -28,6 +28,8 @@ class SimulatedCloud:
     T_world_obj: NDArray[np.float64]
     cloud: SurfaceCloud
     keypoints_truth: Keypoints3D
+    settings: TrialSettings
+    masks_from: str
 
 
 def compose_settings(overrides: Sequence[str]) -> TrialSettings:
@@ -73,7 +75,12 @@ class Observer:
         assert record.object is not None and record.scene is not None
         assert observation.keypoints_truth is not None
         return SimulatedCloud(
-            record.object, record.scene.T_world_obj, cloud, observation.keypoints_truth
+            record.object,
+            record.scene.T_world_obj,
+            cloud,
+            observation.keypoints_truth,
+            settings,
+            observation.masks_from,
         )
 
     def close(self) -> None:

@@ -427,9 +427,9 @@ def score_points(
             notes.append(f"link {a}-{b} skipped: keypoint {', '.join(gone)} not in the skeleton")
     if not usable:
         notes.append("no usable link: every point scores 1 (seeds are uniform)")
-        return TaskScores(np.ones(len(P)), model.name, {}, tuple(notes))
+        return TaskScores(np.ones(len(P)), model.name, {}, tuple(notes), _source(model))
     if len(P) == 0:
-        return TaskScores(np.zeros(0), model.name, {}, tuple(notes))
+        return TaskScores(np.zeros(0), model.name, {}, tuple(notes), _source(model))
     by_link: dict[tuple[str, str], list[KeypointMixture]] = {}
     for km in model.mixtures:
         key = (km.reference, km.other) if (km.reference, km.other) in usable else None
@@ -464,7 +464,13 @@ def score_points(
             values[finite] = np.minimum(np.exp(log_t[finite]), 1.0)
     else:
         notes.append("no point lies nearest to a link the model has mixtures for")
-    return TaskScores(values, model.name, frames, tuple(dict.fromkeys(notes)))
+    return TaskScores(values, model.name, frames, tuple(dict.fromkeys(notes)), _source(model))
+
+
+def _source(model: TaskModelData) -> dict[str, Any]:
+    """The exemplar's source (object, instance, seed, ...) as the model records it."""
+    src = model.exemplar.get("source") if isinstance(model.exemplar, Mapping) else None
+    return dict(src) if isinstance(src, Mapping) else {}
 
 
 # --------------------------------------------------------------------------------------------

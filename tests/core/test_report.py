@@ -564,3 +564,66 @@ def test_a_real_hydra_sweep_names_its_crashed_and_unstarted_jobs(tmp_path):
     assert reasons[0].endswith("overrides: +seed=2")
     assert reasons[1].startswith("job folder has no result.json")
     assert reasons[1].endswith("overrides: +seed=1")
+
+
+# --- Seen and unseen objects, no contact at the end ------------------------------------------
+
+
+def _seen(r: dict[str, Any], obj: str, instance: str) -> dict[str, Any]:
+    r["task_model"] = {"exemplar": {"object": obj, "instance": instance, "seed": 0}}
+    return r
+
+
+def test_exemplar_objects_and_unseen_ones_are_rows_apart(tmp_path):
+    results = [
+        # spoon canonical_0 is the handover model's exemplar: its trials are "seen", the
+        # baseline's on it too; canonical_1 is unseen.
+        _seen(_result("spoon", constraints="task_model", instance="canonical_0", seed=0,
+                      judgements={"handover": True}), "spoon", "canonical_0"),
+        _seen(_result("spoon", constraints="task_model", instance="canonical_1", seed=0,
+                      stable=False), "spoon", "canonical_0"),
+        _result("spoon", instance="canonical_0", seed=1, judgements={"handover": False}),
+        _result("spoon", instance="canonical_1", seed=1, judgements={"handover": True}),
+    ]  # fmt: skip
+    _write(tmp_path / "t", results)
+    trials = scan([tmp_path / "t"]).trials
+    assert sorted(t.on_exemplar_object for t in trials) == [False, False, True, True]
+    table = table_one(trials)
+    assert table.key_names == ("class", "objects")
+    seen, unseen = table.rows[("spoon", "exemplar's object")], table.rows[("spoon", "unseen")]
+    assert (seen["handover"].stable.k, seen["handover"].stable.n) == (1, 1)
+    assert (unseen["handover"].stable.k, unseen["handover"].stable.n) == (0, 1)
+    assert (seen["baseline"].handover_ok.k, unseen["baseline"].handover_ok.k) == (0, 1)
+    # The paper's objects were not its exemplars: its values stand beside unseen rows only.
+    assert seen["handover"].paper is None and unseen["handover"].paper is not None
+    rows, _ = group_rows(trials, ["objects"])
+    assert [(r.key, r.trials) for r in rows] == [(("exemplar's object",), 2), (("unseen",), 2)]
+    # Only unseen objects: one row per class, as before.
+    only = table_one([t for t in trials if not t.on_exemplar_object])
+    assert list(only.rows) == [("spoon",)]
+
+
+def test_a_stable_grasp_with_no_engine_contact_is_counted_apart(tmp_path):
+    none = _result("cup", seed=0, judgements={"handover": False, "pour": False})
+    none["contacts_from"] = "none"
+    engine = _result("cup", seed=1, judgements={"handover": True, "pour": False})
+    engine["contacts_from"] = "engine"
+    _write(tmp_path / "t", [none, engine])
+    trials = scan([tmp_path / "t"]).trials
+    cells = table_one(trials).rows[("cup",)]["baseline"]
+    assert cells.no_contact == 1
+    assert (cells.handover_ok.k, cells.handover_ok.n) == (1, 2)
+    assert "1 no contact at the end" in main_markdown(tmp_path / "t")
+    rows, _ = group_rows(trials, ["object"])
+    assert rows[0].no_contact == 1
+    bad = _result("cup", seed=2)
+    bad["contacts_from"] = "planned"
+    _write(tmp_path / "b", [bad])
+    with pytest.raises(DamagedResultError, match="contacts_from: expected 'engine', 'none'"):
+        read_trial(next((tmp_path / "b").rglob("result.json")))
+
+
+def main_markdown(path: Path) -> str:
+    out = path / "report.md"
+    main([str(path), "--md", str(out)])
+    return out.read_text()

@@ -22,4 +22,29 @@ source:
   seed: 0
   cloud: sim
   sim: mujoco
+  made_with:
+    mesh_sha256: 3dfee4763a0dce7ebf2b8a6f642557cec393ca9b9b012258ece12aff9fd44c84
+    masks_from: segmentation
+    depth_noise:
+      x_res_px: 1280
+      hfov_deg: 65.0
+      subpixel: 0.08
+      baseline_mm: 55.0
+      max_incidence_deg: 80.0
+      combine: sum_of_squares
+      enabled: true
+      variance_from: measured
+    fusion:
+      name: psdf
+      voxel_size_m: 0.002
+      trunc_voxel_multiplier: 6.0
+      depth_max_m: 2.0
+      weight_threshold: 1.0
+      sample_spacing_m: 0.003
+      k_variation: 16
+      block_count: 1000
+      sampling_std_voxels: 0.25
+      occluded_std_ratio: 1.0
+      normal_refine_max_deg: 45.0
+      max_grid_mb: 256.0
 cloud: brush__handover.npz

@@ -4,13 +4,13 @@ class: dustpan
 task: tool_use
 keypoints:
   handle_start:
-  - 0.44538050547716806
-  - 0.1310664283805521
-  - 0.12290372703094138
+  - 0.6909364379323949
+  - 0.02871677224651763
+  - 0.06995624738609323
   handle_end:
-  - 0.45984540306135696
-  - 0.016323435356057778
-  - 0.08755104269637118
+  - 0.5735969697655178
+  - 0.0035810611971333417
+  - 0.05496807737250167
 links:
 - - handle_start
   - handle_end
@@ -22,4 +22,29 @@ source:
   seed: 0
   cloud: sim
   sim: mujoco
+  made_with:
+    mesh_sha256: 09e4ae5a994fa5eb83a1bdbc91d1aa3c650c72f5e522f8d87fd8bcf7083e95e7
+    masks_from: segmentation
+    depth_noise:
+      x_res_px: 1280
+      hfov_deg: 65.0
+      subpixel: 0.08
+      baseline_mm: 55.0
+      max_incidence_deg: 80.0
+      combine: sum_of_squares
+      enabled: true
+      variance_from: measured
+    fusion:
+      name: psdf
+      voxel_size_m: 0.002
+      trunc_voxel_multiplier: 6.0
+      depth_max_m: 2.0
+      weight_threshold: 1.0
+      sample_spacing_m: 0.003
+      k_variation: 16
+      block_count: 1000
+      sampling_std_voxels: 0.25
+      occluded_std_ratio: 1.0
+      normal_refine_max_deg: 45.0
+      max_grid_mb: 256.0
 cloud: dustpan__tool_use.npz

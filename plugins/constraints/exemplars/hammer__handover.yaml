@@ -4,17 +4,17 @@ class: hammer
 task: handover
 keypoints:
   handle_start:
-  - 0.4454109928943185
-  - 0.14064611020576018
-  - 0.02149096290449582
+  - 0.602821168470721
+  - -0.14620646319340866
+  - 0.021490962904495856
   handle_end:
-  - 0.48139103381273624
-  - -0.15718507744341742
-  - 0.022912342160490547
+  - 0.48666441171282576
+  - 0.13038997123859516
+  - 0.02291234216049054
   face:
-  - 0.5328058224727897
-  - -0.16607553571042566
-  - 0.024486908400639322
+  - 0.43478025589331015
+  - 0.12486230300944078
+  - 0.02448690840063928
 links:
 - - handle_start
   - handle_end
@@ -28,4 +28,29 @@ source:
   seed: 0
   cloud: sim
   sim: mujoco
+  made_with:
+    mesh_sha256: 3fe1501d1202e5b205bcb4616f40325417a6b741771b8205da34a939d62b365f
+    masks_from: segmentation
+    depth_noise:
+      x_res_px: 1280
+      hfov_deg: 65.0
+      subpixel: 0.08
+      baseline_mm: 55.0
+      max_incidence_deg: 80.0
+      combine: sum_of_squares
+      enabled: true
+      variance_from: measured
+    fusion:
+      name: psdf
+      voxel_size_m: 0.002
+      trunc_voxel_multiplier: 6.0
+      depth_max_m: 2.0
+      weight_threshold: 1.0
+      sample_spacing_m: 0.003
+      k_variation: 16
+      block_count: 1000
+      sampling_std_voxels: 0.25
+      occluded_std_ratio: 1.0
+      normal_refine_max_deg: 45.0
+      max_grid_mb: 256.0
 cloud: hammer__handover.npz
