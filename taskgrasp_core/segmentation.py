@@ -20,7 +20,15 @@ method, for the views of one rig that all look at one object on a plane:
    ``pixel_tolerance_m`` of a point of that cluster and more than ``plane_distance_m`` above
    the plane.
 
-The object's lowest ``plane_distance_m`` is lost with the plane; a grasp cannot reach there.
+6. grow by colour (``colour_distance`` > 0): a pixel on the plane (within
+   ``plane_distance_m``) whose chromaticity lies farther than ``colour_distance`` (and six
+   robust deviations) from the median chromaticity of the plane's pixels in that view joins
+   the mask where it connects to it in the image, so a thin part lying flat (a dustpan's pan,
+   a spoon's handle), which has no height to tell it from the plane, keeps its colour's
+   pixels; chromaticity leaves shadows on the support.
+
+Without step 6 (or on an object of the support's own colour) the object's lowest
+``plane_distance_m`` is lost with the plane; a grasp cannot reach there.
 """
 
 from __future__ import annotations
@@ -55,6 +63,10 @@ class SegmentationSettings:
     cluster_min_points: Annotated[int, Range(1, 100000)] = 10
     pixel_tolerance_m: Annotated[float, Range(0.0, 0.1, low_open=True)] = 0.006
     support_band_m: Annotated[float, Range(0.0, 0.5, low_open=True)] = 0.005
+    # Step 6: pixels on the support plane whose chromaticity differs from the support's by
+    # more than this (and by more than 6 of its median absolute deviations) join the mask
+    # where they touch it (0 turns step 6 off).
+    colour_distance: Annotated[float, Range(0.0, 1.0)] = 0.04
 
     def __post_init__(self) -> None:
         check_fields(self, "source.segmentation")
@@ -154,6 +166,52 @@ def _inside(points: Float, box: tuple[float, float, float, float] | None) -> Boo
     return (x > x0) & (x < x1) & (y > y0) & (y < y1)
 
 
+def _chromaticity(rgb: NDArray[np.uint8]) -> Float:
+    """(..., 3) chromaticity r, g, b / (r + g + b): unchanged by shading and shadows."""
+    c = rgb.astype(np.float64) + 1.0
+    return c / c.sum(axis=-1, keepdims=True)
+
+
+def _grow_by_colour(
+    view: RGBDView,
+    mask: Bool,
+    plane: Float,
+    s: SegmentationSettings,
+    workspace_xy_m: tuple[float, float, float, float] | None,
+) -> Bool:
+    """Step 6: ``mask`` plus the pixels on the support plane (within ``plane_distance_m``)
+    whose colour is not the support's, where they connect to ``mask`` in the image.
+
+    A thin, flat part lying on the plane (a dustpan's pan, a spoon's handle) has no height to
+    tell it from the plane, but it has a colour: the support's colour model is the median
+    chromaticity of the plane's pixels in this view (chromaticity, so shadows stay support).
+    """
+    import cv2
+
+    h_img, w_img = mask.shape
+    pts, flat = back_project(view)
+    height = pts @ plane[:3] + plane[3]
+    on_plane = (np.abs(height) <= s.plane_distance_m) & _inside(pts, workspace_xy_m)
+    on_plane &= ~mask.reshape(-1)[flat]
+    if on_plane.sum() < 50:
+        return mask
+    chroma = _chromaticity(view.rgb.reshape(-1, 3)[flat[on_plane]])
+    median = np.median(chroma, axis=0)
+    dist = np.linalg.norm(chroma - median, axis=1)
+    mad = float(np.median(dist))
+    other = dist > max(s.colour_distance, 6.0 * 1.4826 * mad)
+    cand = np.zeros(h_img * w_img, bool)
+    cand[flat[on_plane][other]] = True
+    both = (cand.reshape(h_img, w_img) | mask).astype(np.uint8)
+    n, raw = cv2.connectedComponents(both, connectivity=8)
+    labels = np.asarray(raw, dtype=np.int64)
+    keep = np.zeros(n, bool)
+    keep[np.unique(labels[mask])] = True
+    keep[0] = False
+    grown: Bool = keep[labels]
+    return grown
+
+
 def segment_views(
     views: Sequence[RGBDView],
     support_z_m: float,
@@ -244,5 +302,8 @@ def segment_views(
         if len(near):
             d, _ = tree.query(pts[near], distance_upper_bound=s.pixel_tolerance_m)
             mask[flat[near[np.isfinite(d)]]] = True
-        masks.append(mask.reshape(view.depth_m.shape))
+        mask_img: Bool = mask.reshape(view.depth_m.shape)
+        if s.colour_distance > 0 and mask_img.any():
+            mask_img = _grow_by_colour(view, mask_img, plane, s, workspace_xy_m)
+        masks.append(mask_img)
     return Segmentation(tuple(masks), plane, plane_z, focus, n_clusters, obj)

@@ -12,7 +12,8 @@ so a row that turns red means grasping changed.
 Rewrite the table after a change that moves verdicts on purpose, and say why in the commit:
 
     .venv/bin/python tests/regression.py --write       # runs every trial (a few minutes)
-    .venv/bin/python tests/regression.py --search      # also looks for new seeds (0-9)
+    .venv/bin/python tests/regression.py --search      # also looks for new seeds (0-9 on
+                                                       # canonical_1, then canonical_2)
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import yaml
 
 TABLE = Path(__file__).with_name("regression_trials.yaml")
 INSTANCE = "canonical_1"
+SEARCH_INSTANCES = ("canonical_1", "canonical_2")  # never canonical_0, the exemplars' object
 CLASSES = ("brush", "cup", "dustpan", "hammer", "screwdriver", "spoon")
 ENGINES = ("mujoco", "pybullet")
 OUTPUTS_OFF = ("output.scene_png=false", "output.cloud_ply=false", "output.candidates_png=false")
@@ -112,9 +114,9 @@ def _write(rows: list[dict[str, Any]]) -> None:
         "# The regression trials' expected verdicts: written by `python tests/regression.py\n"
         "# --write` (see its docstring), asserted by tests/test_regression_trials.py. When a\n"
         "# verdict changes on purpose, rewrite this file in the same commit and say why.\n"
-        "# PyBullet's dustpan and hammer tool use held with no seed of 0-9 on canonical_1\n"
-        "# (the handle slips, raising 3-7 cm of 10): their rows use canonical_2, where the\n"
-        "# hammer held once in ten (the unseen-shapes issue is about such grasps).\n"
+        "# PyBullet's dustpan held by its handle (tool use) held with no seed of 0-9 on\n"
+        "# canonical_1 or canonical_2 (the handle slips, raising 5-7 cm of 10): its row\n"
+        "# records that (the unseen-shapes issue is about such grasps).\n"
     )
     lines = [yaml.safe_dump(r, default_flow_style=True, sort_keys=False, width=200) for r in rows]
     TABLE.write_text(head + "trials:\n" + "".join(f"- {line}" for line in lines))
@@ -133,15 +135,17 @@ def main(argv: list[str] | None = None) -> int:
             for cls in CLASSES:
                 for task in tasks(cls):
                     key = (sim, cls, task)
-                    instance = old.get(key, {}).get("instance", INSTANCE)
-                    seeds = range(10) if args.search or key not in old else [old[key]["seed"]]
-                    verdict, seed = None, 0
-                    for seed in seeds:
+                    if args.search or key not in old:
+                        tries = [(i, n) for i in SEARCH_INSTANCES for n in range(10)]
+                    else:
+                        tries = [(old[key].get("instance", INSTANCE), old[key]["seed"])]
+                    verdict, seed, instance = None, 0, INSTANCE
+                    for instance, seed in tries:
                         t0 = time.time()
-                        d = Path(tmp) / f"{sim}_{cls}_{task}_{seed}"
+                        d = Path(tmp) / f"{sim}_{cls}_{instance}_{task}_{seed}"
                         d.mkdir()
                         verdict = runner.run(sim, cls, task, seed, d, instance)
-                        print(sim, cls, task, seed, verdict, f"{time.time() - t0:.1f} s")
+                        print(sim, cls, instance, task, seed, verdict, f"{time.time() - t0:.1f} s")
                         if verdict.good:
                             break
                     assert verdict is not None

@@ -178,6 +178,23 @@ def test_a_simulated_hammer_near_the_tray_wall_is_segmented_without_the_wall():
     assert 1500 < len(P) < 3500 and np.mean(d > 0.005) < 0.02, (len(P), np.mean(d > 0.005))
 
 
+def test_a_flat_part_on_the_plane_is_kept_by_its_colour():
+    """canonical_1's dustpan lies with its pan flat on the tray: by height alone its masks
+    agreed with the simulator's at IoU 0.24-0.33 (the pan went with the plane)."""
+    from taskgrasp_plugins.constraints.observe import Observer
+
+    obs = Observer(sim="mujoco")
+    try:
+        seen = obs.observe(["object=dustpan", "object.instance=canonical_1", "seed=0"])
+        flat = obs.observe(
+            ["object=dustpan", "object.instance=canonical_1", "seed=0",
+             "source.segmentation.colour_distance=0"]
+        )  # fmt: skip
+    finally:
+        obs.close()
+    assert len(seen.cloud) > 1.5 * len(flat.cloud)
+
+
 def _strip_masks(folder: Path) -> None:
     data = json.loads((folder / CAPTURE_FILE).read_text())
     for f in data["frames"]:

@@ -17,3 +17,4 @@ segmentation:        # taskgrasp_core.segmentation: support-plane RANSAC + DBSCA
   cluster_min_points: 10
   pixel_tolerance_m: 0.006
   support_band_m: 0.005
+  colour_distance: 0.04  # step 6: plane pixels of another colour join the mask (0: off)

@@ -115,6 +115,7 @@ def exemplar_recipe(obj: ObjectModel, settings: TrialSettings) -> dict[str, Any]
         {
             "mesh_sha256": mesh_sha256(obj),
             "masks_from": masks,
+            "segmentation": dict(settings.source.segmentation) if masks == "segmentation" else {},
             "depth_noise": settings.sim.settings.get("depth_noise", {}),
             "fusion": {"name": settings.fusion.name, **dict(settings.fusion.settings)},
         }

@@ -33,6 +33,17 @@ source:
   made_with:
     mesh_sha256: 545ceb41cf1080e34dc3f0ba0c1dc75da202d31f21910700a8cd4181c50a1730
     masks_from: segmentation
+    segmentation:
+      plane_distance_m: 0.004
+      min_height_m: 0.006
+      max_height_m: 0.4
+      crop_radius_m: 0.0
+      voxel_m: 0.003
+      cluster_eps_m: 0.01
+      cluster_min_points: 10
+      pixel_tolerance_m: 0.006
+      support_band_m: 0.005
+      colour_distance: 0.04
     depth_noise:
       x_res_px: 1280
       hfov_deg: 65.0
