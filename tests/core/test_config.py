@@ -191,3 +191,24 @@ def test_task_model_settings_are_checked(compose):
         "handover",
         "tool_use",
     )
+
+
+@pytest.mark.parametrize("experiment", ["table1", "table1_baseline"])
+def test_table_one_sweeps_no_exemplar_object(experiment):
+    """Table I is measured on objects no task model was fitted on: no swept instance is a
+    shipped exemplar's (every one is canonical_0), and the random draw is not seed 0."""
+    import yaml
+
+    from taskgrasp_plugins.constraints.exemplar import EXEMPLARS_DIR
+
+    conf = Path(__file__).resolve().parents[2] / "conf" / "experiment" / f"{experiment}.yaml"
+    data = yaml.safe_load(conf.read_text())
+    params = data["hydra"]["sweeper"]["params"]
+    instances = set(str(params["object.instance"]).split(","))
+    exemplar_objects = {
+        (d["source"]["object"], d["source"]["instance"])
+        for d in (yaml.safe_load(p.read_text()) for p in EXEMPLARS_DIR.glob("*.yaml"))
+    }
+    classes = str(params["object"]).split(",")
+    assert not {(c, i) for c in classes for i in instances} & exemplar_objects
+    assert "random" not in instances or data["object"]["seed"] != 0
