@@ -2,7 +2,11 @@
 
 Run: ``MUJOCO_GL=egl .venv/bin/python benchmarks/bench_keypoints.py [--seeds 10]
 [--engines mujoco pybullet mujoco-randomised] [--weights FILE] [--json OUT]
-[--figures docs/figures]``.
+[--figures docs/figures] [--objects generated|corpus] [--masks simulator|segment]``.
+
+``--objects corpus`` measures on the corpus meshes no generator made whose specs annotate
+their keypoints by hand (:data:`CORPUS`; each at a new pose per seed), ``--masks segment``
+with the masks a default trial segments instead of the engine's.
 
 For every class and seed 0..n-1 (random instances, never the training seeds >= 100000) the
 object is placed as a trial places it (random yaw, +-3 cm on the tray), the engine settles it
@@ -126,35 +130,82 @@ def figure(det: HourglassDetector, views: Any, schema: Any, kp: Any, truth: Any)
     return np.vstack([bar, out])
 
 
-def run(
-    engines: list[str], seeds: int, weights: str, figures: Path | None, **settings: Any
-) -> dict[str, Any]:
-    """Measure; returns {engine: {class: {keypoint: {...}}}, "forward_ms_per_view": ...}.
+# The corpus meshes no generator made whose specs annotate the keypoints (docs/objects.md,
+# "Mesh corpus"): one object each, placed at a new pose per seed.
+CORPUS_SPECS = Path(__file__).resolve().parents[1] / "tests" / "data" / "corpus" / "specs"
+CORPUS = ("mug", "jug", "ladle", "mallet", "screwdriver", "scrub_brush", "dustpan")
 
-    ``settings`` are detector keywords (keys of conf/keypoints/hourglass.yaml); None keeps
-    the detector's default."""
+
+def objects_of(kind: str, seeds: int) -> list[tuple[str, str, list[tuple[int, Any]]]]:
+    """(row name, class, [(seed, object)]) per row: ``generated`` = the library's random
+    instances of every class at seeds 0..n-1; ``corpus`` = each corpus spec, posed by seed."""
+    rows: list[tuple[str, str, list[tuple[int, Any]]]] = []
+    if kind == "corpus":
+        from taskgrasp_plugins.objects.mesh_spec import load_mesh_object
+
+        for name in CORPUS:
+            obj = load_mesh_object(spec=str(CORPUS_SPECS / f"{name}.yaml"))
+            rows.append((name, obj.class_name, [(seed, obj) for seed in range(seeds)]))
+        return rows
+    for cls in library.CLASSES:
+        objs = []
+        for seed in range(seeds):
+            try:
+                objs.append((seed, getattr(library, f"make_{cls}")(instance="random", seed=seed)))
+            except Exception as err:  # a generator failure is not the detector's
+                print(f"{cls} seed {seed}: object generation failed: {err}")
+        rows.append((cls, cls, objs))
+    return rows
+
+
+def segmented(views: Any) -> Any:
+    """The views with masks segmented as a trial's are (docs/capture.md)."""
+    from taskgrasp_core.config import SourceChoice
+    from taskgrasp_core.pipeline import segmented_views, tray_floor_xy
+
+    out, _ = segmented_views(views, LAYOUT.support_z_m, SourceChoice(), tray_floor_xy(LAYOUT))
+    return out
+
+
+def run(
+    engines: list[str],
+    seeds: int,
+    weights: str,
+    figures: Path | None,
+    objects: str = "generated",
+    masks: str = "simulator",
+    **settings: Any,
+) -> dict[str, Any]:
+    """Measure; returns {engine: {row: {keypoint: {...}}}, "forward_ms_per_view": ...}.
+
+    Rows are classes (``objects="generated"``) or corpus meshes (``"corpus"``); ``masks`` is
+    ``simulator`` (the engine's truth) or ``segment`` (as a default trial's). ``settings``
+    are detector keywords (keys of conf/keypoints/hourglass.yaml); None keeps the
+    detector's default."""
     settings = {k: v for k, v in settings.items() if v is not None}
     det = HourglassDetector(weights=weights, **settings)
     rig = CameraRig()
     cams = rig.cameras(LAYOUT)
-    out: dict[str, Any] = {"seeds": seeds, "model": str(det.model_file.path), "settings": settings}
+    out: dict[str, Any] = {
+        "seeds": seeds,
+        "model": str(det.model_file.path),
+        "settings": settings,
+        "objects": objects,
+        "masks": masks,
+    }
     fwd: list[float] = []
     names = class_keypoints()
+    rows = objects_of(objects, seeds)
     for engine in engines:
         sim = make_sim(engine)
         res: dict[str, Any] = {}
         try:
-            for cls in library.CLASSES:
+            for row_name, cls, objs in rows:
                 errs: dict[str, list[float]] = {}
                 missing: dict[str, int] = {}
                 reasons: dict[str, list[str]] = {}
                 n = 0
-                for seed in range(seeds):
-                    try:
-                        obj = getattr(library, f"make_{cls}")(instance="random", seed=seed)
-                    except Exception as err:  # a generator failure is not the detector's
-                        print(f"{cls} seed {seed}: object generation failed: {err}")
-                        continue
+                for seed, obj in objs:
                     rng = np.random.default_rng(seed)
                     if engine == RANDOMISED:
                         colours = random_colours(len(obj.part_names), np.random.default_rng(seed))
@@ -163,6 +214,8 @@ def run(
                     if engine == RANDOMISED:
                         randomise_appearance(sim, len(obj.part_names), seed)
                     views = sim.render(cams)
+                    if masks == "segment":
+                        views = segmented(views)
                     truth = sim.keypoints_world()
                     schema = obj.keypoint_schema
                     t0 = time.perf_counter()
@@ -180,7 +233,7 @@ def run(
                     if figures is not None and engine == "mujoco" and n == 1:
                         figures.mkdir(parents=True, exist_ok=True)
                         img = figure(det, views, schema, kp, truth)
-                        cv2.imwrite(str(figures / f"keypoints_{cls}.png"), img[..., ::-1])
+                        cv2.imwrite(str(figures / f"keypoints_{row_name}.png"), img[..., ::-1])
                 row = {}
                 for name in names[cls]:
                     e = errs.get(name, [])
@@ -198,8 +251,8 @@ def run(
                     "missing_share": sum(missing.values()) / max(n * len(names[cls]), 1),
                     "n": n,
                 }
-                res[cls] = row
-                print(engine, cls, json.dumps(row["_all"]), flush=True)
+                res[row_name] = row
+                print(engine, row_name, json.dumps(row["_all"]), flush=True)
         finally:
             sim.close()
         out[engine] = res
@@ -211,9 +264,9 @@ def run(
 
 
 def table(result: dict[str, Any], engines: list[str]) -> str:
-    """Markdown table: engine, class, keypoint, median, p95, missing."""
+    """Markdown table: engine, class (or corpus mesh), keypoint, median, p95, missing."""
     lines = [
-        "| engine | class | keypoint | median (mm) | p95 (mm) | missing |",
+        "| engine | object | keypoint | median (mm) | p95 (mm) | missing |",
         "|---|---|---|---|---|---|",
     ]
     fmt = lambda x: "-" if x is None else f"{x:.1f}"  # noqa: E731
@@ -239,6 +292,8 @@ def main() -> None:
     p.add_argument("--min-confidence", type=float, default=None)
     p.add_argument("--reprojection-gate-px", type=float, default=None)
     p.add_argument("--depth-check-m", type=float, default=None)
+    p.add_argument("--objects", choices=("generated", "corpus"), default="generated")
+    p.add_argument("--masks", choices=("simulator", "segment"), default="simulator")
     a = p.parse_args()
     import torch
 
@@ -248,6 +303,8 @@ def main() -> None:
         a.seeds,
         a.weights,
         a.figures,
+        objects=a.objects,
+        masks=a.masks,
         min_confidence=a.min_confidence,
         reprojection_gate_px=a.reprojection_gate_px,
         depth_check_m=a.depth_check_m,

@@ -54,6 +54,7 @@ from taskgrasp_core.types import (
     ObjectModel,
     Observation,
     RGBDView,
+    SceneLayout,
     SceneSpec,
     Suitability,
     SurfaceCloud,
@@ -445,7 +446,7 @@ def observe_in_simulation(
         # capture's are, and keep only the agreement with the truth (for result.json).
         with _stage(record, "segmentation"):
             views, iou = segmented_views(
-                views, record.scene.support_z_m, settings.source, tray_floor_xy(settings)
+                views, record.scene.support_z_m, settings.source, tray_floor_xy(settings.layout)
             )
     record.observation = Observation(
         views=views,
@@ -465,10 +466,9 @@ def observe_in_simulation(
 TRAY_WALL_MARGIN_M = 0.004
 
 
-def tray_floor_xy(settings: TrialSettings) -> tuple[float, float, float, float]:
+def tray_floor_xy(layout: SceneLayout) -> tuple[float, float, float, float]:
     """``(x_min, x_max, y_min, y_max)`` of the tray floor inside its walls, less
     :data:`TRAY_WALL_MARGIN_M`: the workspace a robot cell knows its bin by."""
-    layout = settings.layout
     cx, cy = layout.tray_center_xy_m
     half = 0.5 * np.asarray(layout.tray_size_m) - layout.tray_wall_thickness_m - TRAY_WALL_MARGIN_M
     return (cx - half[0], cx + half[0], cy - half[1], cy + half[1])
