@@ -22,6 +22,7 @@ import dataclasses
 import io
 import json
 import math
+import re
 import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -71,11 +72,12 @@ PAPER_TABLE_I: dict[str, dict[str, tuple[float, float, float]]] = {
               "tool_use": (90.0, 0.0, 100.0)},
 }  # fmt: skip
 # The paper's protocol (Section IV-A): lift 10 cm, hold 10 s, a parallel-jaw gripper, three
-# example objects per class (our canonical instances).
+# example objects per class. The object library's instances (canonical_N, random_N) stand in
+# for the paper's real objects; a user's mesh does not.
 PAPER_LIFT_HEIGHT_M = 0.1
 PAPER_HOLD_TIME_S = 10.0
 PAPER_GRIPPER = "panda"
-PAPER_INSTANCES = ("canonical_0", "canonical_1", "canonical_2")
+PAPER_INSTANCES = re.compile(r"(canonical|random)_\d+")
 
 STATUSES = ("ok", "no_grasp", "error", "planned")
 # Config keys that do not change the grasp a trial executes (what it writes, whether it resumed).
@@ -271,8 +273,11 @@ def _off_protocol(
     out = []
     if object_class not in PAPER_TABLE_I:
         out.append(f"class {object_class} is not in Table I")
-    if instance not in PAPER_INSTANCES:
-        out.append(f"instance {instance} is not one of the paper's objects {list(PAPER_INSTANCES)}")
+    if not PAPER_INSTANCES.fullmatch(instance):
+        out.append(
+            f"instance {instance} is not an object of the library (canonical_N or random_N), "
+            "which stands in for the paper's objects"
+        )
     if gripper != PAPER_GRIPPER:
         out.append(f"gripper {gripper} (the paper: {PAPER_GRIPPER})")
     ex = config.get("execution")

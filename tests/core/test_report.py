@@ -627,3 +627,17 @@ def main_markdown(path: Path) -> str:
     out = path / "report.md"
     main([str(path), "--md", str(out)])
     return out.read_text()
+
+
+def test_library_instances_stand_in_for_the_papers_objects_and_meshes_do_not(tmp_path):
+    _write(
+        tmp_path,
+        [
+            _result("spoon", instance="random_500"),
+            _result("spoon", instance="canonical_2", seed=1),
+            _result("spoon", instance="corpus_ladle", seed=2),
+        ],
+    )
+    by_instance = {t.instance: t.off_protocol for t in scan([tmp_path]).trials}
+    assert by_instance["random_500"] == () and by_instance["canonical_2"] == ()
+    assert "corpus_ladle is not an object of the library" in by_instance["corpus_ladle"][0]
