@@ -90,6 +90,76 @@ class SurfaceQuality:
         return surface_probability(c, cloud.surface_variation[idx], c_max)
 
 
+class CentreOfMass:
+    """Ours, not the paper's: how close the grasp lies to the object's centre of mass, seen
+    from above.
+
+    ``P = max(0, 1 - d / (reach * L))``, with ``d`` the horizontal distance from the midpoint
+    of the contacts to the cloud's centroid (the estimate of the centre of mass a robot has)
+    and ``L`` the cloud's horizontal length along its principal axis, so the score does not
+    depend on the object's size. A grasp far out along a handle or a shaft turns under the
+    object's weight about the jaws' axis and drops (docs/results.md, Table I on unseen
+    objects); P1 and P2 do not see that lever arm. Off unless weighted
+    (``+constraints.weights.centre_of_mass=W``).
+
+    Args:
+        reach: the share of the length at which the score reaches 0.
+    """
+
+    paper_symbol = "Pcom"
+
+    @checked("constraints.criteria.centre_of_mass")
+    def __init__(self, *, reach: Annotated[float, Range(0.0, 2.0, low_open=True)] = 0.5) -> None:
+        self.reach = reach
+        self._cloud: tuple[int, np.ndarray, float] | None = None
+
+    def _centre_and_length(self, context: ScoringContext) -> tuple[np.ndarray, float]:
+        """The cloud's horizontal centroid and principal length, once per cloud."""
+        key = id(context.cloud)
+        if self._cloud is None or self._cloud[0] != key:
+            xy = context.cloud.points_world[:, :2]
+            centre = xy.mean(axis=0) if len(xy) else np.zeros(2)
+            length = 0.0
+            if len(xy) > 1:
+                _, _, vt = np.linalg.svd(xy - centre, full_matrices=False)
+                along = (xy - centre) @ vt[0]
+                length = float(along.max() - along.min())
+            self._cloud = (key, centre, length)
+        return self._cloud[1], self._cloud[2]
+
+    def __call__(self, grasp: Grasp, context: ScoringContext) -> float:
+        centre, length = self._centre_and_length(context)
+        if length <= 0 or len(grasp.contacts_world) == 0:
+            return 0.0
+        d = float(np.linalg.norm(grasp.contacts_world[:, :2].mean(axis=0) - centre))
+        return max(0.0, 1.0 - d / (self.reach * length))
+
+
+class FrictionCone:
+    """Ours, not the paper's: rejects a grasp one of whose contacts lies outside the friction
+    cone (eq. 3's z_i = 0, so P1 = 0).
+
+    The paper's weighted sum (eq. 2) still ranks such a grasp when P2 and P3 are high; in the
+    Table I trials on unseen objects a third of the chosen grasps had P1 = 0 and held 65 % of
+    the time, against 88 % for the others (MuJoCo, docs/results.md). Off unless listed in
+    ``sampling.filters`` (``+sampling.filters.friction_cone={}``).
+
+    Args:
+        cone_angle_deg: theta of eq. 3 (as ``constraints.criteria.contact_angle``).
+    """
+
+    @checked("sampling.filters.friction_cone")
+    def __init__(
+        self,
+        *,
+        cone_angle_deg: Annotated[float, Range(0.0, 180.0, low_open=True, high_open=True)] = 70.0,
+    ) -> None:
+        self._p1 = ContactAngle(cone_angle_deg=cone_angle_deg)
+
+    def __call__(self, grasp: Grasp, context: ScoringContext) -> bool:
+        return self._p1(grasp, context) > 0.0
+
+
 class TableClearance:
     """Rejects grasps whose hand would reach below the support plane plus a clearance, in
     the pre-shape it approaches in or in the posture it closes to.
@@ -152,11 +222,15 @@ class TableClearance:
 
 @hookimpl
 def taskgrasp_register_criteria() -> dict[str, type]:
-    """P1 and P2 of the paper."""
-    return {"contact_angle": ContactAngle, "surface_quality": SurfaceQuality}
+    """P1 and P2 of the paper, and ours: the grasp's distance to the centre of mass."""
+    return {
+        "contact_angle": ContactAngle,
+        "surface_quality": SurfaceQuality,
+        "centre_of_mass": CentreOfMass,
+    }
 
 
 @hookimpl
 def taskgrasp_register_grasp_filters() -> dict[str, type]:
-    """The paper's table-collision rejection."""
-    return {"table_clearance": TableClearance}
+    """The paper's table-collision rejection, and ours: contacts outside the friction cone."""
+    return {"table_clearance": TableClearance, "friction_cone": FrictionCone}
