@@ -1,18 +1,19 @@
 """Object masks for views that have none: remove the support plane, cluster what is above it.
 
-Dependency-light (Open3D and SciPy only; the paper's Detectron2 can be a plugin later). The
+Dependency-light (numpy, SciPy and scikit-learn only, so the masks do not change with an
+Open3D release; the paper's Detectron2 can be a plugin later). The
 method, for the views of one rig that all look at one object on a plane:
 
 1. back-project every second pixel (rows and columns) with depth into the world and thin the
    points on a voxel grid (``voxel_m``);
-2. fit the support plane with Open3D's RANSAC (``segment_plane``, inliers within
+2. fit the support plane by RANSAC (:func:`fit_plane_ransac`, seeded, inliers within
    ``plane_distance_m``) to the points within ``support_band_m`` of the plane height the capture
    states, so a table below (the tray floor is 1 cm above the table) or a wall beside does not
    win; the fitted plane must be within 10 degrees of horizontal;
 3. keep the points between ``min_height_m`` and ``max_height_m`` above the fitted plane (and,
    when ``crop_radius_m`` > 0, within that horizontal distance of the rig's focus point, the
    least-squares intersection of the optical axes);
-4. cluster them with DBSCAN (Open3D ``cluster_dbscan``: ``cluster_eps_m``,
+4. cluster them with DBSCAN (scikit-learn's: ``cluster_eps_m``,
    ``cluster_min_points``) and take the cluster that comes closest to the focus point (the
    object the cameras were aimed at; tray walls and clutter lie farther out);
 5. project back: a pixel (every pixel in the image rectangle of the cluster's bounding box) is
@@ -166,6 +167,47 @@ def _inside(points: Float, box: tuple[float, float, float, float] | None) -> Boo
     return (x > x0) & (x < x1) & (y > y0) & (y < y1)
 
 
+def voxel_means(points: Float, voxel_m: float) -> Float:
+    """One point per occupied voxel of size ``voxel_m``: the mean of its points, voxels in
+    lexicographic order of their indices (deterministic, whatever library version)."""
+    key = np.floor(points / voxel_m).astype(np.int64)
+    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.reshape(-1)
+    sums = np.zeros((len(counts), 3))
+    np.add.at(sums, inv, points)
+    return sums / counts[:, None]
+
+
+def fit_plane_ransac(
+    points: Float, distance_m: float, iterations: int = 1000, seed: int = 0
+) -> Float:
+    """``(a, b, c, d)`` of the plane ``a x + b y + c z + d = 0`` (unit normal) that most of
+    ``points`` lie within ``distance_m`` of: RANSAC over ``iterations`` triples drawn by a
+    seeded generator, then least squares on the best triple's inliers. Numpy only, so the
+    same points give the same plane with every library version."""
+    rng = np.random.default_rng(seed)
+    n = len(points)
+    idx = rng.integers(0, n, size=(iterations, 3))
+    a, b, c = points[idx[:, 0]], points[idx[:, 1]], points[idx[:, 2]]
+    normals = np.cross(b - a, c - a)
+    norm = np.linalg.norm(normals, axis=1)
+    ok = norm > 1e-12
+    normals, a = normals[ok] / norm[ok, None], a[ok]
+    offsets = -np.einsum("ij,ij->i", normals, a)
+    best, best_count = 0, -1
+    for k in range(0, len(normals), 100):  # 100 hypotheses x every point at a time
+        d = np.abs(points @ normals[k : k + 100].T + offsets[k : k + 100])
+        counts = (d < distance_m).sum(axis=0)
+        j = int(np.argmax(counts))
+        if counts[j] > best_count:
+            best, best_count = k + j, int(counts[j])
+    inliers = points[np.abs(points @ normals[best] + offsets[best]) < distance_m]
+    centre = inliers.mean(axis=0)
+    _, _, vt = np.linalg.svd(inliers - centre, full_matrices=False)
+    normal = vt[2]
+    return np.array([*normal, -float(normal @ centre)])
+
+
 def _chromaticity(rgb: NDArray[np.uint8]) -> Float:
     """(..., 3) chromaticity r, g, b / (r + g + b): unchanged by shading and shadows."""
     c = rgb.astype(np.float64) + 1.0
@@ -226,8 +268,8 @@ def segment_views(
     outside it are neither clustered (step 4) nor masked (step 5), so an object lying close to
     a wall is not merged with it.
     """
-    import open3d as o3d
     from scipy.spatial import cKDTree
+    from sklearn.cluster import DBSCAN
 
     s = settings
     names = [v.camera.name for v in views]
@@ -237,20 +279,14 @@ def segment_views(
     all_pts = np.concatenate([p for p, _ in pts_per_view]) if views else np.zeros((0, 3))
     if len(all_pts) == 0:
         raise InputError(f"segmentation: no pixel with depth in frames {names}")
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(all_pts))
-    pcd = pcd.voxel_down_sample(s.voxel_m)
-    thin = np.asarray(pcd.points)
+    thin = voxel_means(all_pts, s.voxel_m)
     band = np.abs(thin[:, 2] - support_z_m) < s.support_band_m
     if band.sum() < 3:
         raise InputError(
             f"segmentation: no points within {s.support_band_m} m of the support plane "
             f"z = {support_z_m} m in frames {names}; is support_plane.z_m right?"
         )
-    o3d.utility.random.seed(0)  # RANSAC's sampling: the same masks on every run
-    plane_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(thin[band]))
-    model, _ = plane_pcd.segment_plane(s.plane_distance_m, 3, 1000)
-    plane = np.asarray(model, dtype=np.float64)
-    plane /= np.linalg.norm(plane[:3])
+    plane = fit_plane_ransac(thin[band], s.plane_distance_m)
     if plane[2] < 0:
         plane = -plane
     tilt = np.degrees(np.arccos(np.clip(plane[2], -1.0, 1.0)))
@@ -274,11 +310,7 @@ def segment_views(
             f"frames {names}: {len(above)} points between {s.min_height_m} and "
             f"{s.max_height_m} m above it; the object is outside every view"
         )
-    labels = np.asarray(
-        o3d.geometry.PointCloud(o3d.utility.Vector3dVector(above)).cluster_dbscan(
-            s.cluster_eps_m, s.cluster_min_points
-        )
-    )
+    labels = DBSCAN(eps=s.cluster_eps_m, min_samples=s.cluster_min_points).fit_predict(above)
     n_clusters = int(labels.max()) + 1 if len(labels) else 0
     if n_clusters == 0:
         raise InputError(

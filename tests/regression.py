@@ -114,9 +114,9 @@ def _write(rows: list[dict[str, Any]]) -> None:
         "# The regression trials' expected verdicts: written by `python tests/regression.py\n"
         "# --write` (see its docstring), asserted by tests/test_regression_trials.py. When a\n"
         "# verdict changes on purpose, rewrite this file in the same commit and say why.\n"
-        "# PyBullet's dustpan held by its handle (tool use) held with no seed of 0-9 on\n"
-        "# canonical_1 or canonical_2 (the handle slips, raising 5-7 cm of 10): its row\n"
-        "# records that (the unseen-shapes issue is about such grasps).\n"
+        "# MuJoCo's hammer held by its handle (tool use) held with no seed of 0-9 on\n"
+        "# canonical_1 or canonical_2 (the handle slips out of the pads): its row records\n"
+        "# that (the unseen-shapes issue is about such grasps).\n"
     )
     lines = [yaml.safe_dump(r, default_flow_style=True, sort_keys=False, width=200) for r in rows]
     TABLE.write_text(head + "trials:\n" + "".join(f"- {line}" for line in lines))
