@@ -29,6 +29,7 @@ import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import manifold3d as m3d
 import numpy as np
@@ -383,18 +384,28 @@ def spoon_duplicated() -> tuple[Float, Int, list[str]]:
     return raw.vertices, np.vstack(Fs), names
 
 
-def cup_inside_out() -> list[tuple[str, Float, Int]]:
-    """The GLB mug with every triangle of every node wound inward (an inside-out shell)."""
+def _scene_nodes(name: str) -> list[tuple[str, Any, Float]]:
+    """(node name, trimesh geometry, its vertices posed by the node's transform) of every
+    node of a shipped GLB/GLTF example, in the file's order."""
     import trimesh
 
-    scene = trimesh.load(str(SPECS / "cup.glb"), force="scene", process=False)
+    scene = trimesh.load(str(SPECS / name), force="scene", process=False)
     out = []
     for node in scene.graph.nodes_geometry:
         T, gname = scene.graph[node]
         g = scene.geometry[gname]
         V = np.asarray(g.vertices) @ np.asarray(T)[:3, :3].T + np.asarray(T)[:3, 3]
-        out.append((str(g.visual.material.name), V, np.asarray(g.faces)[:, ::-1].copy()))
+        out.append((str(node), g, V))
     return out
+
+
+def cup_inside_out() -> list[tuple[str, Float, Int]]:
+    """The GLB mug with every triangle of every node wound inward (an inside-out shell)."""
+
+    return [
+        (str(g.visual.material.name), V, np.asarray(g.faces)[:, ::-1].copy())
+        for _, g, V in _scene_nodes("cup.glb")
+    ]
 
 
 def screwdriver_debris() -> tuple[Float, Int, int]:
@@ -422,15 +433,11 @@ def dustpan_fin() -> tuple[list[tuple[str, Float, Int]], int]:
     """The GLTF dustpan with one stray triangle hung on an edge of the floor (that edge is
     shared by three triangles): the file's last triangle. Returns the nodes and the index of
     the triangle whose edge carries the fin."""
-    import trimesh
 
-    scene = trimesh.load(str(SPECS / "dustpan.gltf"), force="scene", process=False)
-    nodes = []
-    for node in scene.graph.nodes_geometry:
-        T, gname = scene.graph[node]
-        g = scene.geometry[gname]
-        V = np.asarray(g.vertices) @ np.asarray(T)[:3, :3].T + np.asarray(T)[:3, 3]
-        nodes.append((str(node), V, np.asarray(g.faces, dtype=np.int64)))
+    nodes = [
+        (node, V, np.asarray(g.faces, dtype=np.int64))
+        for node, g, V in _scene_nodes("dustpan.gltf")
+    ]
     name, V, F = nodes[-1]
     i = len(F) // 2
     a, b = F[i, 0], F[i, 1]
